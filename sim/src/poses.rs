@@ -1,0 +1,87 @@
+//! Pose lists: one pose a line as `x,y,theta_degrees` (metres in the map's frame).
+//! Blank lines and lines starting with `#` are ignored.
+
+use crate::geometry::Pose;
+use std::path::{Path, PathBuf};
+
+/// Errors reading a pose list.
+#[derive(Debug, thiserror::Error)]
+pub enum PosesError {
+    /// The file could not be read.
+    #[error("cannot read poses file {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A line is not three finite numbers separated by commas.
+    #[error("{path}:{line}: expected 'x,y,theta_degrees', got '{text}'")]
+    BadLine {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// The offending text.
+        text: String,
+    },
+}
+
+/// Parses pose-list text; `path` only names the source in errors.
+pub fn parse(text: &str, path: &Path) -> Result<Vec<Pose>, PosesError> {
+    let mut poses = Vec::new();
+    for (n, raw) in text.lines().enumerate() {
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let bad = || PosesError::BadLine { path: path.to_path_buf(), line: n + 1, text: line.to_string() };
+        let values: Vec<f64> = line
+            .split(',')
+            .map(|s| s.trim().parse::<f64>().ok().filter(|v| v.is_finite()))
+            .collect::<Option<_>>()
+            .ok_or_else(bad)?;
+        let [x, y, deg] = values[..] else { return Err(bad()) };
+        poses.push(Pose::from_degrees(x, y, deg));
+    }
+    Ok(poses)
+}
+
+/// Reads a pose list from a file.
+pub fn read(path: &Path) -> Result<Vec<Pose>, PosesError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| PosesError::Io { path: path.to_path_buf(), source })?;
+    parse(&text, path)
+}
+
+/// Formats poses as pose-list text.
+pub fn format(poses: &[Pose]) -> String {
+    let mut out = String::from("# x_m,y_m,theta_deg\n");
+    for p in poses {
+        out.push_str(&format!("{:.3},{:.3},{:.1}\n", p.x, p.y, p.theta.to_degrees()));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_and_round_trips() {
+        let text = "# the paper's first two\n0,0,45\n\n-18.5, 0, 0\n";
+        let poses = parse(text, Path::new("t.poses")).unwrap();
+        assert_eq!(poses.len(), 2);
+        assert!((poses[0].theta - 45f64.to_radians()).abs() < 1e-12);
+        let again = parse(&format(&poses), Path::new("t.poses")).unwrap();
+        assert_eq!(again.len(), 2);
+        assert!((again[1].x + 18.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_line_is_named() {
+        let err = parse("1,2,3\n1,2\n", Path::new("p.txt")).unwrap_err().to_string();
+        assert!(err.contains("p.txt:2"), "{err}");
+        assert!(parse("1,2,nan\n", Path::new("p")).is_err());
+    }
+}

@@ -1,0 +1,189 @@
+//! Recording demonstrations: a demonstrator drives the simulated robot and every control tick
+//! yields the scan the robot saw and the command it was given in response.
+
+use crate::dataset::{DatasetWriteError, DatasetWriter, Frame, Header, SensorInfo};
+use crate::demonstrator::{Demonstrator, DemonstratorError, DemonstratorKind};
+use crate::geometry::Pose;
+use crate::laser::{BEAMS, Laser, LaserConfig};
+use crate::robot::{CONTROL_PERIOD_S, Robot, RobotConfig, VelocityCommand};
+use crate::world::World;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::io::Write;
+
+/// Settings of a recording.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordConfig {
+    /// Simulated duration in seconds.
+    pub duration_s: f64,
+    /// Seed of the demonstrator's goals and the laser noise.
+    pub seed: u64,
+    /// Which demonstrator drives (`None`: the one that suits the world).
+    pub demonstrator: Option<DemonstratorKind>,
+    /// Laser noise, standard deviation in metres.
+    pub noise_sigma_m: f64,
+    /// The robot (actuator dynamics off by default).
+    pub robot: RobotConfig,
+    /// Start pose (`None`: the world's first start pose, or its centre).
+    pub start: Option<Pose>,
+}
+
+impl Default for RecordConfig {
+    fn default() -> Self {
+        Self {
+            duration_s: 3600.0,
+            seed: 0,
+            demonstrator: None,
+            noise_sigma_m: 0.0,
+            robot: RobotConfig::default(),
+            start: None,
+        }
+    }
+}
+
+/// One tick of a drive.
+#[derive(Debug, Clone, Copy)]
+pub struct Tick<'a> {
+    /// Index of the tick from 0.
+    pub index: u64,
+    /// Simulated time at which the scan was taken, in seconds.
+    pub time_s: f64,
+    /// The robot's pose when the scan was taken.
+    pub pose: Pose,
+    /// The scan.
+    pub ranges: &'a [f32; BEAMS],
+    /// The command given in response.
+    pub command: VelocityCommand,
+}
+
+/// What a drive did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveSummary {
+    /// Ticks driven.
+    pub ticks: u64,
+    /// Distance in metres.
+    pub distance_m: f64,
+    /// Smallest and largest linear command in m/s.
+    pub linear_range_mps: (f64, f64),
+    /// Smallest and largest angular command in rad/s.
+    pub angular_range_rps: (f64, f64),
+    /// The demonstrator that drove.
+    pub demonstrator: DemonstratorKind,
+}
+
+/// Errors of a drive or recording.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The demonstrator could not start.
+    #[error(transparent)]
+    Demonstrator(#[from] DemonstratorError),
+    /// The robot touched a wall (a demonstrator must never do that).
+    #[error("the demonstrator collided at t = {time_s:.1} s at ({x:.2}, {y:.2})")]
+    Collision {
+        /// Time of the collision in seconds.
+        time_s: f64,
+        /// x in metres.
+        x: f64,
+        /// y in metres.
+        y: f64,
+    },
+    /// Writing the data set failed.
+    #[error(transparent)]
+    Write(#[from] DatasetWriteError),
+    /// The sink asked to stop.
+    #[error("recording stopped by the caller after {ticks} ticks")]
+    Stopped {
+        /// Ticks recorded.
+        ticks: u64,
+    },
+}
+
+/// The start pose a recording uses in `world` when none is given.
+pub fn default_start(world: &World) -> Pose {
+    world.start_poses.first().copied().unwrap_or_else(|| {
+        let c = world.grid.centre();
+        Pose::new(c.x, c.y, 0.0)
+    })
+}
+
+/// Drives the demonstrator for the configured duration, calling `sink` for every tick. The
+/// sink returns `false` to stop early.
+pub fn drive(
+    world: &World,
+    config: &RecordConfig,
+    mut sink: impl FnMut(&Tick<'_>) -> Result<bool, RecordError>,
+) -> Result<DriveSummary, RecordError> {
+    let kind = config.demonstrator.unwrap_or_else(|| DemonstratorKind::for_world(world));
+    let start = config.start.unwrap_or_else(|| default_start(world));
+    let mut demonstrator = Demonstrator::new(world, kind, &start, config.seed)?;
+    let laser = Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m, ..Default::default() });
+    let mut noise_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x6e6f_6973_65);
+    let mut robot = Robot::new(config.robot, start);
+    let mut ranges = [0.0f32; BEAMS];
+    let ticks = (config.duration_s / CONTROL_PERIOD_S).round() as u64;
+    let mut summary = DriveSummary {
+        ticks: 0,
+        distance_m: 0.0,
+        linear_range_mps: (f64::INFINITY, f64::NEG_INFINITY),
+        angular_range_rps: (f64::INFINITY, f64::NEG_INFINITY),
+        demonstrator: kind,
+    };
+    for index in 0..ticks {
+        let time_s = index as f64 * CONTROL_PERIOD_S;
+        let pose = robot.pose();
+        laser.scan_noisy(&world.grid, &pose, &mut noise_rng, &mut ranges);
+        let command = demonstrator.command(&world.grid, &pose);
+        let step = robot.step(&world.grid, command, CONTROL_PERIOD_S);
+        if step.collided {
+            let p = robot.pose();
+            return Err(RecordError::Collision { time_s, x: p.x, y: p.y });
+        }
+        summary.ticks += 1;
+        summary.distance_m += step.distance_m;
+        let (lo, hi) = summary.linear_range_mps;
+        summary.linear_range_mps = (lo.min(command.linear_mps), hi.max(command.linear_mps));
+        let (lo, hi) = summary.angular_range_rps;
+        summary.angular_range_rps = (lo.min(command.angular_rps), hi.max(command.angular_rps));
+        if !sink(&Tick { index, time_s, pose, ranges: &ranges, command })? {
+            return Err(RecordError::Stopped { ticks: summary.ticks });
+        }
+    }
+    Ok(summary)
+}
+
+/// The data set header of a simulated recording.
+pub fn header(world: &World, config: &RecordConfig, kind: DemonstratorKind) -> Header {
+    let source = format!(
+        "sim demonstrator={} seed={} duration_s={} dynamics={}",
+        kind.name(),
+        config.seed,
+        config.duration_s,
+        if config.robot.dynamics.is_some() { "on" } else { "off" }
+    );
+    let mut header = Header::new(world.name.clone(), SensorInfo::lms200(config.noise_sigma_m as f32), source, Some(config.seed));
+    header.period_s = CONTROL_PERIOD_S as f32;
+    header
+}
+
+/// Records a data set into `out`; `on_tick` sees every tick after its frame is written.
+/// On an error the frames recorded so far have been handed to `out`.
+pub fn record<W: Write>(
+    world: &World,
+    config: &RecordConfig,
+    out: W,
+    mut on_tick: impl FnMut(&Tick<'_>),
+) -> Result<(DriveSummary, W), RecordError> {
+    let kind = config.demonstrator.unwrap_or_else(|| DemonstratorKind::for_world(world));
+    let mut writer = DatasetWriter::new(out, &header(world, config, kind))?;
+    let summary = drive(world, config, |tick| {
+        writer.write_frame(&Frame {
+            stamp_s: tick.time_s,
+            ranges_m: *tick.ranges,
+            linear_mps: tick.command.linear_mps as f32,
+            angular_rps: tick.command.angular_rps as f32,
+        })?;
+        on_tick(tick);
+        Ok(true)
+    })?;
+    Ok((summary, writer.finish()?))
+}

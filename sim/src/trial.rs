@@ -1,0 +1,289 @@
+//! Time-to-collision trials, the paper's measure of a controller.
+//!
+//! A trial puts the robot at a start pose, gives a [`Policy`] the latest laser scans every
+//! control tick (with optional noise and missing frames), applies its command, and runs until
+//! the footprint touches a wall or the time cap is reached. It is deterministic for a seed.
+
+use crate::geometry::Pose;
+use crate::grid::Grid;
+use crate::laser::{BEAMS, Laser, LaserConfig};
+use crate::robot::{CONTROL_PERIOD_S, Robot, RobotConfig, VelocityCommand};
+use crate::trajectory::TrajectoryPoint;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Frames in the input window of the paper's networks.
+pub const WINDOW: usize = 5;
+
+/// What a policy sees at one control tick.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation<'a> {
+    /// Simulated time in seconds.
+    pub time_s: f64,
+    /// This tick's scan, or `None` if it went missing.
+    pub scan: Option<&'a [f32; BEAMS]>,
+    /// The last [`WINDOW`] scans, oldest first; `None` for a missing frame (and, at the start,
+    /// for ticks before the first).
+    pub window: [Option<&'a [f32; BEAMS]>; WINDOW],
+}
+
+/// Anything that maps the latest scans to a velocity command.
+pub trait Policy {
+    /// The command for this tick.
+    fn act(&mut self, observation: &Observation<'_>) -> VelocityCommand;
+}
+
+impl<F: FnMut(&Observation<'_>) -> VelocityCommand> Policy for F {
+    fn act(&mut self, observation: &Observation<'_>) -> VelocityCommand {
+        self(observation)
+    }
+}
+
+/// Which frames go missing.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum MissingFrames {
+    /// Every frame arrives.
+    #[default]
+    None,
+    /// These window slots (oldest first) are always missing, as in the paper's Table 4.
+    Slots([bool; WINDOW]),
+    /// Each tick's scan is lost with this probability, independently (seeded).
+    Random {
+        /// Probability of losing a scan, 0..1.
+        probability: f64,
+    },
+}
+
+impl MissingFrames {
+    /// The paper's missing-frame cases by name: `oldest`, `oldest3`, `middle`, `middle3`,
+    /// `newest`, `newest3` (and `none`).
+    pub fn paper_case(name: &str) -> Option<Self> {
+        let slots = match name {
+            "none" => return Some(Self::None),
+            "oldest" => [true, false, false, false, false],
+            "oldest3" => [true, true, true, false, false],
+            "middle" => [false, false, true, false, false],
+            "middle3" => [false, true, true, true, false],
+            "newest" => [false, false, false, false, true],
+            "newest3" => [false, false, true, true, true],
+            _ => return None,
+        };
+        Some(Self::Slots(slots))
+    }
+
+    /// Names accepted by [`MissingFrames::paper_case`].
+    pub const PAPER_CASES: [&'static str; 6] = ["oldest", "oldest3", "middle", "middle3", "newest", "newest3"];
+}
+
+/// Settings of one trial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrialConfig {
+    /// Where the robot starts.
+    pub start: Pose,
+    /// Laser range noise, standard deviation in metres.
+    pub noise_sigma_m: f64,
+    /// Which frames go missing.
+    pub missing: MissingFrames,
+    /// Simulated time after which the trial stops, in seconds (the paper: 600 s).
+    pub cap_s: f64,
+    /// Seed of the noise and of random frame loss.
+    pub seed: u64,
+    /// The robot's settings (actuator dynamics off by default).
+    pub robot: RobotConfig,
+    /// Keep every n-th tick of the trajectory (0 keeps none; the last pose is always kept).
+    pub trajectory_stride: usize,
+}
+
+impl TrialConfig {
+    /// A trial from `start` with the paper's 600 s cap, no noise, no missing frames.
+    pub fn new(start: Pose) -> Self {
+        Self {
+            start,
+            noise_sigma_m: 0.0,
+            missing: MissingFrames::None,
+            cap_s: 600.0,
+            seed: 0,
+            robot: RobotConfig::default(),
+            trajectory_stride: 1,
+        }
+    }
+}
+
+/// Why a trial ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrialEnd {
+    /// The footprint touched a wall.
+    Collision,
+    /// The time cap was reached without a collision.
+    Cap,
+    /// The start pose already touches a wall.
+    StartInCollision,
+}
+
+/// What a trial found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialOutcome {
+    /// Time to collision, or the cap, in seconds.
+    pub time_s: f64,
+    /// Why it ended.
+    pub end: TrialEnd,
+    /// Distance driven in metres.
+    pub distance_m: f64,
+    /// Where the robot ended.
+    pub final_pose: Pose,
+    /// The trajectory, one point per `trajectory_stride` ticks.
+    pub trajectory: Vec<TrajectoryPoint>,
+}
+
+impl TrialOutcome {
+    /// Whether it ended in a collision.
+    pub fn collided(&self) -> bool {
+        self.end != TrialEnd::Cap
+    }
+
+    /// Mean speed over the trial in m/s.
+    pub fn mean_speed_mps(&self) -> f64 {
+        if self.time_s > 0.0 { self.distance_m / self.time_s } else { 0.0 }
+    }
+}
+
+/// Runs one trial of `policy` in `grid`.
+pub fn run_trial(grid: &Grid, policy: &mut dyn Policy, config: &TrialConfig) -> TrialOutcome {
+    let laser = Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m, ..Default::default() });
+    let mut robot = Robot::new(config.robot, config.start);
+    let mut noise_rng = ChaCha8Rng::seed_from_u64(config.seed);
+    // A separate stream, so that losing frames does not change the noise of the others.
+    let mut loss_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x6d69_7373_696e_6721);
+    let mut trajectory = Vec::new();
+    let outcome = |end, time_s, distance_m, robot: &Robot, mut trajectory: Vec<TrajectoryPoint>| {
+        let final_pose = robot.pose();
+        if trajectory.last().is_none_or(|p: &TrajectoryPoint| p.time_s < time_s) {
+            trajectory.push(TrajectoryPoint { time_s, pose: final_pose, ..Default::default() });
+        }
+        TrialOutcome { time_s, end, distance_m, final_pose, trajectory }
+    };
+    if robot.in_collision(grid) {
+        return outcome(TrialEnd::StartInCollision, 0.0, 0.0, &robot, trajectory);
+    }
+
+    // Ring of the last WINDOW scans; `present[k]` says whether slot k arrived.
+    let mut scans = [[0.0f32; BEAMS]; WINDOW];
+    let mut present = [false; WINDOW];
+    let mut newest = WINDOW - 1;
+    let ticks = (config.cap_s / CONTROL_PERIOD_S).round() as u64;
+    let mut distance = 0.0;
+    for tick in 0..ticks {
+        let time_s = tick as f64 * CONTROL_PERIOD_S;
+        newest = (newest + 1) % WINDOW;
+        laser.scan_noisy(grid, &robot.pose(), &mut noise_rng, &mut scans[newest]);
+        present[newest] = match config.missing {
+            MissingFrames::Random { probability } => !loss_rng.random_bool(probability.clamp(0.0, 1.0)),
+            _ => true,
+        };
+        let mut window: [Option<&[f32; BEAMS]>; WINDOW] = std::array::from_fn(|slot| {
+            // Slot 0 is the oldest: WINDOW - 1 ticks before the newest.
+            let age = WINDOW - 1 - slot;
+            let idx = (newest + WINDOW - age) % WINDOW;
+            (present[idx] && (tick as usize) >= age).then_some(&scans[idx])
+        });
+        if let MissingFrames::Slots(missing) = config.missing {
+            for (slot, m) in window.iter_mut().zip(missing) {
+                if m {
+                    *slot = None;
+                }
+            }
+        }
+        let observation = Observation { time_s, scan: window[WINDOW - 1], window };
+        let mut cmd = policy.act(&observation);
+        if !(cmd.linear_mps.is_finite() && cmd.angular_rps.is_finite()) {
+            cmd = VelocityCommand::STOP;
+        }
+        let pose = robot.pose();
+        let step = robot.step(grid, cmd, CONTROL_PERIOD_S);
+        distance += step.distance_m;
+        if config.trajectory_stride > 0 && tick % config.trajectory_stride as u64 == 0 {
+            trajectory.push(TrajectoryPoint { time_s, pose, linear_mps: cmd.linear_mps, angular_rps: cmd.angular_rps });
+        }
+        if step.collided {
+            return outcome(TrialEnd::Collision, time_s + CONTROL_PERIOD_S, distance, &robot, trajectory);
+        }
+    }
+    outcome(TrialEnd::Cap, ticks as f64 * CONTROL_PERIOD_S, distance, &robot, trajectory)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::World;
+
+    #[test]
+    fn straight_into_the_end_wall_collides_at_the_predicted_time() {
+        let world = World::builtin("short").unwrap();
+        // From x = 0 facing +x at 0.4 m/s; the front reaches the wall at 6.5 m after
+        // (6.5 - 0.2275) / 0.4 = 15.68 s, so the collision shows in the tick ending at 15.7 s.
+        let mut policy = |_: &Observation<'_>| VelocityCommand::new(0.4, 0.0);
+        let out = run_trial(&world.grid, &mut policy, &TrialConfig::new(Pose::new(0.0, 0.0, 0.0)));
+        assert_eq!(out.end, TrialEnd::Collision);
+        assert!((out.time_s - 15.7).abs() < 1e-9, "{}", out.time_s);
+        assert!((out.distance_m - (6.5 - 0.2275)).abs() < 0.05);
+    }
+
+    #[test]
+    fn standing_still_reaches_the_cap_and_windows_fill_oldest_first() {
+        let world = World::builtin("short").unwrap();
+        let mut seen = Vec::new();
+        let mut policy = |o: &Observation<'_>| {
+            seen.push(o.window.map(|s| s.is_some()));
+            VelocityCommand::STOP
+        };
+        let mut config = TrialConfig::new(Pose::new(0.0, 0.0, 0.0));
+        config.cap_s = 1.0;
+        let out = run_trial(&world.grid, &mut policy, &config);
+        assert_eq!(out.end, TrialEnd::Cap);
+        assert_eq!(out.time_s, 1.0);
+        assert_eq!(seen.len(), 10);
+        assert_eq!(seen[0], [false, false, false, false, true]);
+        assert_eq!(seen[2], [false, false, true, true, true]);
+        assert_eq!(seen[9], [true; 5]);
+        assert_eq!(out.mean_speed_mps(), 0.0);
+    }
+
+    #[test]
+    fn missing_slots_and_random_loss_are_deterministic() {
+        let world = World::builtin("short").unwrap();
+        let run = |missing| {
+            let mut seen = Vec::new();
+            let mut policy = |o: &Observation<'_>| {
+                seen.push((o.scan.is_some(), o.window.map(|s| s.is_some())));
+                VelocityCommand::new(0.1, 0.0)
+            };
+            let mut config = TrialConfig::new(Pose::new(0.0, 0.0, 0.0));
+            config.cap_s = 5.0;
+            config.missing = missing;
+            config.seed = 9;
+            run_trial(&world.grid, &mut policy, &config);
+            seen
+        };
+        let newest3 = run(MissingFrames::paper_case("newest3").unwrap());
+        assert!(newest3[10..].iter().all(|(scan, w)| !scan && *w == [true, true, false, false, false]));
+        let random = run(MissingFrames::Random { probability: 0.3 });
+        assert_eq!(random, run(MissingFrames::Random { probability: 0.3 }));
+        let lost = random.iter().filter(|(scan, _)| !scan).count();
+        assert!((5..=28).contains(&lost), "{lost} of 50 lost");
+        // A lost frame stays lost as it moves through the window.
+        for k in 1..random.len() {
+            if !random[k - 1].0 {
+                assert!(!random[k].1[3]);
+            }
+        }
+    }
+
+    #[test]
+    fn start_in_a_wall_is_reported() {
+        let world = World::builtin("short").unwrap();
+        let mut policy = |_: &Observation<'_>| VelocityCommand::STOP;
+        let out = run_trial(&world.grid, &mut policy, &TrialConfig::new(Pose::new(0.0, 0.9, 0.0)));
+        assert_eq!(out.end, TrialEnd::StartInCollision);
+        assert!(out.collided());
+    }
+}
