@@ -101,9 +101,7 @@ impl Canvas {
     /// A thick segment from `a` to `b` (all points within `half_width` of the segment).
     pub fn capsule(&mut self, a: DVec2, b: DVec2, half_width: f64, occupied: bool) {
         let r = DVec2::splat(half_width);
-        self.paint(a.min(b) - r, a.max(b) + r, occupied, |p| {
-            segment_distance(p, a, b) <= half_width
-        });
+        self.paint(a.min(b) - r, a.max(b) + r, occupied, |p| segment_distance(p, a, b) <= half_width);
     }
 
     /// A convex polygon (vertices in either winding).

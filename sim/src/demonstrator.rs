@@ -11,7 +11,9 @@
 use crate::geometry::{Pose, wrap_angle};
 use crate::grid::Grid;
 use crate::planner::{Planner, PlannerConfig};
-use crate::robot::{CONTROL_PERIOD_S, FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M, VelocityCommand, footprint_collides, integrate};
+use crate::robot::{
+    CONTROL_PERIOD_S, FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M, VelocityCommand, footprint_collides, integrate,
+};
 use crate::world::{World, WorldKind};
 use glam::DVec2;
 use rand::{Rng, SeedableRng};
@@ -166,14 +168,15 @@ impl Demonstrator {
     /// The demonstrator of `kind` for `world`, starting from `start`, seeded.
     pub fn new(world: &World, kind: DemonstratorKind, start: &Pose, seed: u64) -> Result<Self, DemonstratorError> {
         let policy = match (kind, world.kind) {
-            (DemonstratorKind::Endless, WorldKind::Corridor { .. }) => GoalPolicy::RandomInBox {
-                min: DVec2::new(-8.0, -0.4),
-                max: DVec2::new(8.0, 0.4),
-                min_distance_m: 2.0,
-            },
+            (DemonstratorKind::Endless, WorldKind::Corridor { .. }) => {
+                GoalPolicy::RandomInBox { min: DVec2::new(-8.0, -0.4), max: DVec2::new(8.0, 0.4), min_distance_m: 2.0 }
+            }
             (DemonstratorKind::Short, WorldKind::Corridor { length_m }) => {
                 let end = length_m / 2.0 - 1.0;
-                GoalPolicy::AlternateEnds { ends: [DVec2::new(end, 0.0), DVec2::new(-end, 0.0)], lateral_jitter_m: 0.25 }
+                GoalPolicy::AlternateEnds {
+                    ends: [DVec2::new(end, 0.0), DVec2::new(-end, 0.0)],
+                    lateral_jitter_m: 0.25,
+                }
             }
             (DemonstratorKind::General, _) => GoalPolicy::RandomReachable { min_distance_m: 3.0 },
             (k, _) => return Err(DemonstratorError::NotACorridor { kind: k.name(), world: world.name.clone() }),

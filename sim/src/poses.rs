@@ -49,8 +49,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Vec<Pose>, PosesError> {
 
 /// Reads a pose list from a file.
 pub fn read(path: &Path) -> Result<Vec<Pose>, PosesError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| PosesError::Io { path: path.to_path_buf(), source })?;
+    let text = std::fs::read_to_string(path).map_err(|source| PosesError::Io { path: path.to_path_buf(), source })?;
     parse(&text, path)
 }
 

@@ -160,7 +160,8 @@ pub fn header(world: &World, config: &RecordConfig, kind: DemonstratorKind) -> H
         config.duration_s,
         if config.robot.dynamics.is_some() { "on" } else { "off" }
     );
-    let mut header = Header::new(world.name.clone(), SensorInfo::lms200(config.noise_sigma_m as f32), source, Some(config.seed));
+    let mut header =
+        Header::new(world.name.clone(), SensorInfo::lms200(config.noise_sigma_m as f32), source, Some(config.seed));
     header.period_s = CONTROL_PERIOD_S as f32;
     header
 }

@@ -270,7 +270,8 @@ mod tests {
         let (l, w) = (FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M);
         let mut disagreements = 0;
         for n in 0..2000 {
-            let p = Pose::new(((n * 37) % 100) as f64 / 20.0 - 2.5, ((n * 53) % 100) as f64 / 20.0 - 2.5, n as f64 * 0.1);
+            let p =
+                Pose::new(((n * 37) % 100) as f64 / 20.0 - 2.5, ((n * 53) % 100) as f64 / 20.0 - 2.5, n as f64 * 0.1);
             let exact = footprint_collides(&g, &p, l, w);
             let u = DVec2::from_angle(p.theta);
             let mut sampled = false;

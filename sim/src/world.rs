@@ -145,8 +145,13 @@ fn ring(name: &str, radius_m: f64) -> World {
         let heading = if ccw { deg + 90.0 } else { deg - 90.0 };
         Pose::from_degrees(radius_m * a.cos(), radius_m * a.sin(), heading)
     };
-    let start_poses =
-        vec![on_ring(0.0, true), on_ring(90.0, true), on_ring(180.0, true), on_ring(270.0, false), on_ring(45.0, false)];
+    let start_poses = vec![
+        on_ring(0.0, true),
+        on_ring(90.0, true),
+        on_ring(180.0, true),
+        on_ring(270.0, false),
+        on_ring(45.0, false),
+    ];
     World {
         name: name.to_string(),
         kind: WorldKind::Ring { radius_m },

@@ -1,0 +1,17 @@
+//! One module per subcommand: its flags and its wiring.
+
+pub mod inspect;
+pub mod npy;
+pub mod record;
+pub mod render;
+pub mod worlds;
+
+/// Parses `x,y,theta_degrees`.
+pub fn parse_pose(s: &str) -> Result<mmae_sim::Pose, String> {
+    let v: Vec<f64> =
+        s.split(',').map(|p| p.trim().parse::<f64>().map_err(|e| format!("'{p}': {e}"))).collect::<Result<_, _>>()?;
+    match v[..] {
+        [x, y, deg] if v.iter().all(|x| x.is_finite()) => Ok(mmae_sim::Pose::from_degrees(x, y, deg)),
+        _ => Err(format!("expected x,y,theta_degrees, got '{s}'")),
+    }
+}

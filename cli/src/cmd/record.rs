@@ -1,0 +1,127 @@
+//! `mmae record`: a simulated demonstration recorded as a data set.
+
+use anyhow::{Context, Result, bail};
+use mmae_sim::demonstrator::DemonstratorKind;
+use mmae_sim::record::{self, RecordConfig};
+use mmae_sim::robot::{ActuatorDynamics, RobotConfig};
+use mmae_sim::trajectory::{self, TrajectoryPoint};
+use mmae_sim::{Pose, World};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum Demonstrator {
+    /// Random goals near the centre of a straight corridor.
+    Endless,
+    /// Goals alternating between the two ends of a straight corridor.
+    Short,
+    /// Random reachable goals in any map, planned with clearance.
+    General,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    #[arg(long)]
+    world: String,
+    /// Simulated duration in seconds (10 frames a second).
+    #[arg(long, default_value_t = 3600.0)]
+    duration: f64,
+    /// Seed of the demonstrator and the laser noise; the same seed gives the same bytes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output data set (.mmds); written to OUT.partial and renamed when complete.
+    #[arg(long)]
+    out: PathBuf,
+    /// Demonstrator [default: endless for corridors of 50 m or more, short for shorter
+    /// corridors, general otherwise].
+    #[arg(long, value_enum)]
+    demonstrator: Option<Demonstrator>,
+    /// Laser range noise, standard deviation in metres.
+    #[arg(long, default_value_t = 0.0)]
+    noise: f64,
+    /// Simulate actuator dynamics (P3-DX accelerations, one tick of latency) as on a real robot.
+    #[arg(long)]
+    dynamics: bool,
+    /// Start pose as x,y,theta_degrees [default: the world's first starting pose].
+    #[arg(long, value_parser = super::parse_pose, allow_hyphen_values = true)]
+    start: Option<Pose>,
+    /// Also write the driven trajectory as CSV (for `mmae render`).
+    #[arg(long)]
+    trajectory: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    if !(args.duration.is_finite() && args.duration > 0.0) {
+        bail!("--duration must be a positive number of seconds, got {}", args.duration);
+    }
+    if !(args.noise.is_finite() && args.noise >= 0.0) {
+        bail!("--noise must be a standard deviation >= 0 in metres, got {}", args.noise);
+    }
+    let world = World::resolve(&args.world)?;
+    let config = RecordConfig {
+        duration_s: args.duration,
+        seed: args.seed,
+        demonstrator: args.demonstrator.map(|d| match d {
+            Demonstrator::Endless => DemonstratorKind::Endless,
+            Demonstrator::Short => DemonstratorKind::Short,
+            Demonstrator::General => DemonstratorKind::General,
+        }),
+        noise_sigma_m: args.noise,
+        robot: RobotConfig { dynamics: args.dynamics.then(ActuatorDynamics::default), ..Default::default() },
+        start: args.start,
+    };
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let partial = args.out.with_extension("mmds.partial");
+    let file = std::fs::File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
+    let ticks = (args.duration / mmae_sim::robot::CONTROL_PERIOD_S).round() as u64;
+    let bar = crate::progress::bar(ticks, "frames");
+    let started = Instant::now();
+    let mut poses: Vec<TrajectoryPoint> = Vec::new();
+    let keep_trajectory = args.trajectory.is_some();
+    let result = record::record(&world, &config, std::io::BufWriter::new(file), |tick| {
+        if keep_trajectory {
+            poses.push(TrajectoryPoint {
+                time_s: tick.time_s,
+                pose: tick.pose,
+                linear_mps: tick.command.linear_mps,
+                angular_rps: tick.command.angular_rps,
+            });
+        }
+        if tick.index % 256 == 0 {
+            bar.set_position(tick.index);
+        }
+    });
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let (summary, mut out) = result.map_err(|e| {
+        anyhow::Error::from(e).context(format!("recording stopped; the frames so far are in {}", partial.display()))
+    })?;
+    std::io::Write::flush(&mut out)?;
+    out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+    std::fs::rename(&partial, &args.out)
+        .with_context(|| format!("renaming {} to {}", partial.display(), args.out.display()))?;
+    if let Some(path) = &args.trajectory {
+        trajectory::write_csv(path, &poses)?;
+    }
+    println!(
+        "recorded {} frames ({:.0} s simulated, {:.0} m driven) in {} with the {} demonstrator -> {}",
+        summary.ticks,
+        summary.ticks as f64 * mmae_sim::robot::CONTROL_PERIOD_S,
+        summary.distance_m,
+        world.name,
+        summary.demonstrator.name(),
+        args.out.display()
+    );
+    println!(
+        "commands: linear {:.2}..{:.2} m/s, angular {:.2}..{:.2} rad/s",
+        summary.linear_range_mps.0,
+        summary.linear_range_mps.1,
+        summary.angular_range_rps.0,
+        summary.angular_range_rps.1
+    );
+    println!("speed: {:.0} frames/s ({:.2} s wall time)", summary.ticks as f64 / wall.max(1e-9), wall);
+    Ok(())
+}

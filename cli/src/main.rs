@@ -1,0 +1,49 @@
+//! `mmae`: the project's command-line tool. Every job is a subcommand; the libraries do the
+//! work, this binary owns the flags and turns errors into exit codes in one place.
+
+mod cmd;
+mod progress;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Multimodal deep autoencoders that drive a Pioneer P3-DX along corridors from demonstrations
+/// (Sergeant et al., ACRA 2015): worlds, simulated recordings and plots.
+#[derive(Debug, Parser)]
+#[command(name = "mmae", version, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// List the built-in worlds, or generate random complex worlds.
+    Worlds(cmd::worlds::Args),
+    /// Record a data set of laser scans and demonstrator commands in a simulated world.
+    Record(cmd::record::Args),
+    /// Draw a world and a trajectory as a PNG.
+    Render(cmd::render::Args),
+    /// Print the summary of a data set file.
+    Inspect(cmd::inspect::Args),
+    /// Convert data sets to and from NumPy .npy arrays.
+    Npy(cmd::npy::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Worlds(args) => cmd::worlds::run(args),
+        Command::Record(args) => cmd::record::run(args),
+        Command::Render(args) => cmd::render::run(args),
+        Command::Inspect(args) => cmd::inspect::run(args),
+        Command::Npy(args) => cmd::npy::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

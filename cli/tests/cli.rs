@@ -1,0 +1,93 @@
+//! The `mmae` binary as a user runs it: each test in its own temporary folder.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn mmae(args: &[&str], dir: &Path) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_mmae")).args(args).current_dir(dir).output().expect("mmae runs");
+    out
+}
+
+fn ok(args: &[&str], dir: &Path) -> String {
+    let out = mmae(args, dir);
+    assert!(out.status.success(), "mmae {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn worlds_lists_the_builtin_corridors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ok(&["worlds"], dir.path());
+    for name in ["endless", "short", "long", "curved"] {
+        assert!(out.contains(name), "{out}");
+    }
+}
+
+#[test]
+fn record_is_deterministic_and_prints_frames_per_second() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |out: &'static str| vec!["record", "--world", "short", "--duration", "60", "--seed", "7", "--out", out];
+    let text = ok(&args("a.mmds"), dir.path());
+    assert!(text.contains("recorded 600 frames") && text.contains("frames/s"), "{text}");
+    ok(&args("b.mmds"), dir.path());
+    let a = std::fs::read(dir.path().join("a.mmds")).unwrap();
+    assert_eq!(a, std::fs::read(dir.path().join("b.mmds")).unwrap());
+    assert!(!dir.path().join("a.mmds.partial").exists());
+}
+
+#[test]
+fn inspect_reports_truncation_and_keeps_the_frames_before_it() {
+    let dir = tempfile::tempdir().unwrap();
+    ok(&["record", "--world", "endless", "--duration", "10", "--out", "d.mmds"], dir.path());
+    let path = dir.path().join("d.mmds");
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() - 100]).unwrap();
+    let text = ok(&["inspect", "d.mmds"], dir.path());
+    assert!(text.contains("frames      99 "), "{text}");
+    assert!(text.contains("DAMAGED") && text.contains("frame 99"), "{text}");
+}
+
+#[test]
+fn render_draws_a_recorded_trajectory() {
+    let dir = tempfile::tempdir().unwrap();
+    ok(&["record", "--world", "short", "--duration", "30", "--out", "s.mmds", "--trajectory", "t.csv"], dir.path());
+    let text = ok(&["render", "--world", "short", "--trajectory", "t.csv", "--out", "run.png"], dir.path());
+    assert!(text.contains("300 trajectory points"), "{text}");
+    let png = std::fs::read(dir.path().join("run.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}
+
+#[test]
+fn npy_round_trip_through_the_tool() {
+    let dir = tempfile::tempdir().unwrap();
+    ok(&["record", "--world", "short", "--duration", "5", "--out", "s.mmds"], dir.path());
+    ok(&["npy", "export", "--data", "s.mmds", "--laser", "l.npy", "--commands", "c.npy"], dir.path());
+    ok(
+        &["npy", "import", "--laser", "l.npy", "--commands", "c.npy", "--out", "back.mmds", "--world", "short"],
+        dir.path(),
+    );
+    let text = ok(&["inspect", "back.mmds"], dir.path());
+    assert!(text.contains("frames      50 ") && text.contains("integrity   ok"), "{text}");
+}
+
+#[test]
+fn generated_world_can_be_recorded_in() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = ok(&["worlds", "generate", "--seed", "4", "--out", "w"], dir.path());
+    assert!(text.contains("10 starting poses"), "{text}");
+    let text = ok(&["record", "--world", "w/world.yaml", "--duration", "30", "--out", "g.mmds"], dir.path());
+    assert!(text.contains("general demonstrator"), "{text}");
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = mmae(&["record", "--world", "atlantis", "--out", "x.mmds"], dir.path());
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unknown world 'atlantis'"), "{err}");
+    std::fs::write(dir.path().join("junk.mmds"), b"not a data set").unwrap();
+    let out = mmae(&["inspect", "junk.mmds"], dir.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("junk.mmds"));
+}
