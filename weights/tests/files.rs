@@ -1,0 +1,87 @@
+//! Saving and loading `.mmae` files on disk.
+#![cfg(feature = "std")]
+
+use mmae_weights::{LoadError, Model, ModelKind, SaveError, load_path, save_path, to_bytes};
+
+#[test]
+fn save_then_load() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("mmae.mmae");
+    let model = Model::random(ModelKind::Mmae, false, (8, 4, 3), 1);
+    save_path(&path, &model).unwrap();
+    assert_eq!(std::fs::read(&path).unwrap(), to_bytes(&model).unwrap());
+    assert_eq!(load_path(&path).unwrap(), model);
+}
+
+#[test]
+fn save_replaces_and_leaves_no_temporary_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.mmae");
+    let first = Model::random(ModelKind::Smae, false, (4, 2, 2), 1);
+    let second = Model::random(ModelKind::Smae, true, (6, 3, 2), 2);
+    save_path(&path, &first).unwrap();
+    save_path(&path, &second).unwrap();
+    assert_eq!(load_path(&path).unwrap(), second);
+    let names: Vec<_> =
+        std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    assert_eq!(names, ["model.mmae"]);
+}
+
+#[test]
+fn concurrent_saves_to_one_path_leave_a_whole_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.mmae");
+    let models: Vec<_> = (0..4).map(|seed| Model::random(ModelKind::Mmae, false, (4, 2, 2), seed)).collect();
+    std::thread::scope(|s| {
+        for model in &models {
+            let path = &path;
+            s.spawn(move || save_path(path, model).unwrap());
+        }
+    });
+    let loaded = load_path(&path).unwrap();
+    assert!(models.contains(&loaded));
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn an_invalid_model_is_not_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.mmae");
+    let good = Model::random(ModelKind::Mmae, false, (4, 2, 2), 1);
+    save_path(&path, &good).unwrap();
+    let mut bad = good.clone();
+    bad.normalisation.laser_std = 0.0;
+    assert!(matches!(save_path(&path, &bad), Err(SaveError::Invalid(_))));
+    assert_eq!(load_path(&path).unwrap(), good);
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn io_errors_name_the_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("missing.mmae");
+    let err = load_path(&missing).unwrap_err();
+    assert!(matches!(err, LoadError::Io { .. }));
+    assert!(err.to_string().contains("missing.mmae"), "{err}");
+
+    let model = Model::random(ModelKind::Mmae, false, (4, 2, 2), 1);
+    let nowhere = dir.path().join("no-such-folder").join("m.mmae");
+    let err = save_path(&nowhere, &model).unwrap_err();
+    assert!(matches!(err, SaveError::Io { .. }));
+    assert!(err.to_string().contains("no-such-folder"), "{err}");
+
+    let err = save_path(dir.path().join(".."), &model).unwrap_err();
+    assert!(matches!(err, SaveError::Io { .. }), "{err}");
+}
+
+#[test]
+fn damaged_file_on_disk_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.mmae");
+    let model = Model::random(ModelKind::Mmae, false, (4, 2, 2), 1);
+    save_path(&path, &model).unwrap();
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes.truncate(bytes.len() - 10);
+    std::fs::write(&path, &bytes).unwrap();
+    assert!(matches!(load_path(&path), Err(LoadError::Truncated { .. })));
+}
