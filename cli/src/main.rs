@@ -8,7 +8,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 /// Multimodal deep autoencoders that drive a Pioneer P3-DX along corridors from demonstrations
-/// (Sergeant et al., ACRA 2015): worlds, simulated recordings and plots.
+/// (Sergeant et al., ACRA 2015): worlds, simulated recordings, training and evaluation.
 #[derive(Debug, Parser)]
 #[command(name = "mmae", version, propagate_version = true)]
 struct Cli {
@@ -24,10 +24,16 @@ enum Command {
     Record(cmd::record::Args),
     /// Draw a world and a trajectory as a PNG.
     Render(cmd::render::Args),
-    /// Print the summary of a data set file.
+    /// Print the summary of a data set or a weights file.
     Inspect(cmd::inspect::Args),
     /// Convert data sets to and from NumPy .npy arrays.
     Npy(cmd::npy::Args),
+    /// Train the autoencoders: RBM pretraining, fine-tuning, export to weights files.
+    Train(cmd::train::Args),
+    /// Command errors of trained models on held-out recorded data, with a figure.
+    EvalOffline(cmd::eval_offline::Args),
+    /// Benchmarks that print timings measured on this machine.
+    Bench(cmd::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +44,9 @@ fn main() -> ExitCode {
         Command::Render(args) => cmd::render::run(args),
         Command::Inspect(args) => cmd::inspect::run(args),
         Command::Npy(args) => cmd::npy::run(args),
+        Command::Train(args) => cmd::train::run(args),
+        Command::EvalOffline(args) => cmd::eval_offline::run(args),
+        Command::Bench(args) => cmd::bench::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

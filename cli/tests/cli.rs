@@ -91,3 +91,34 @@ fn bad_input_gives_clear_errors() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("junk.mmds"));
 }
+
+#[test]
+fn train_inspect_and_eval_offline_a_tiny_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    ok(&["record", "--world", "endless", "--duration", "60", "--seed", "1", "--out", "e.mmds"], p);
+    ok(&["record", "--world", "short", "--duration", "60", "--seed", "2", "--out", "s.mmds"], p);
+    let tiny = "[laser_rbm]\nhidden = 16\nmax_epochs = 1\n[laser_rbm.pcd]\nchains = 10\nbatch_size = 10\n\
+                [command_rbm]\nhidden = 4\nmax_epochs = 1\n[command_rbm.pcd]\nchains = 10\nbatch_size = 10\n\
+                [joint_rbm]\nhidden = 12\nmax_epochs = 1\n[joint_rbm.pcd]\nchains = 10\nbatch_size = 10\n\
+                [finetune]\nmax_epochs = 2\nbatch_size = 10\n";
+    std::fs::write(p.join("tiny.toml"), tiny).unwrap();
+    let text = ok(
+        &["train", "--pretrain-data", "e.mmds", "--finetune-data", "s.mmds", "--out", "t", "--config", "tiny.toml", "--seed", "5"],
+        p,
+    );
+    assert!(text.contains("smae-frame-dropout") && text.contains("validation command error"), "{text}");
+    for f in ["t/mmae.mmae", "t/smae.mmae", "t/smae-frame-dropout.mmae", "t/report.json", "t/loss_curves.png"] {
+        assert!(p.join(f).exists(), "{f} missing");
+    }
+    let text = ok(&["inspect", "t/mmae.mmae"], p);
+    assert!(text.contains("MMAE") || text.contains("mmae"), "{text}");
+    let text = ok(&["eval-offline", "--weights", "t/mmae.mmae", "--weights", "t/smae.mmae", "--data", "s.mmds", "--json"], p);
+    let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let modes: Vec<&str> = v["results"].as_array().unwrap().iter().map(|r| r["mode"].as_str().unwrap()).collect();
+    assert_eq!(modes, ["MMAE-ZCI", "MMAE-PGCI", "SMAE"]);
+    assert!(p.join("eval-offline.png").exists());
+    // The default config prints and parses back.
+    let config = ok(&["train", "--print-config"], p);
+    assert!(config.contains("[laser_rbm.pcd]") && config.contains("hidden = 1358"), "{config}");
+}

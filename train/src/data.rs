@@ -10,7 +10,6 @@
 use crate::matrix::Mat;
 use mmae_sim::dataset::Frame;
 use mmae_sim::laser::BEAMS;
-use serde::{Deserialize, Serialize};
 
 /// Frames in a window.
 pub const SEQUENCE_LENGTH: usize = 5;
@@ -19,72 +18,64 @@ pub const LASER_DIM: usize = BEAMS * SEQUENCE_LENGTH;
 /// Command values in a window.
 pub const COMMAND_DIM: usize = 2 * SEQUENCE_LENGTH;
 
-/// Normalisation statistics: the laser by one scalar mean and standard deviation over all
-/// training ranges, each command column by its own.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Normalisation {
-    /// Mean range in metres.
-    pub laser_mean: f32,
-    /// Standard deviation of the ranges in metres.
-    pub laser_std: f32,
-    /// Mean linear velocity in m/s.
-    pub linear_mean: f32,
-    /// Standard deviation of the linear velocity in m/s.
-    pub linear_std: f32,
-    /// Mean angular velocity in rad/s.
-    pub angular_mean: f32,
-    /// Standard deviation of the angular velocity in rad/s.
-    pub angular_std: f32,
+pub use mmae_weights::Normalisation;
+
+/// Fits normalisation statistics over every frame of the given parts: the laser by one scalar
+/// mean and standard deviation over all ranges, each command column by its own (a standard
+/// deviation of zero becomes 1, so that a constant column passes through unscaled).
+pub fn fit_normalisation<'a>(parts: impl IntoIterator<Item = &'a [Frame]>) -> Normalisation {
+    let (mut n, mut nl) = (0f64, 0f64);
+    let (mut sl, mut sl2) = (0f64, 0f64);
+    let (mut sv, mut sv2, mut sw, mut sw2) = (0f64, 0f64, 0f64, 0f64);
+    for part in parts {
+        for f in part {
+            for &r in &f.ranges_m {
+                sl += r as f64;
+                sl2 += (r as f64) * (r as f64);
+            }
+            nl += BEAMS as f64;
+            let (v, w) = (f.linear_mps as f64, f.angular_rps as f64);
+            (sv, sv2, sw, sw2) = (sv + v, sv2 + v * v, sw + w, sw2 + w * w);
+            n += 1.0;
+        }
+    }
+    let stats = |s: f64, s2: f64, n: f64| {
+        if n == 0.0 {
+            return (0.0, 1.0);
+        }
+        let mean = s / n;
+        let std = (s2 / n - mean * mean).max(0.0).sqrt();
+        (mean as f32, if std > 1e-6 { std as f32 } else { 1.0 })
+    };
+    let (laser_mean, laser_std) = stats(sl, sl2, nl);
+    let (linear_mean, linear_std) = stats(sv, sv2, n);
+    let (angular_mean, angular_std) = stats(sw, sw2, n);
+    Normalisation { laser_mean, laser_std, linear_mean, linear_std, angular_mean, angular_std }
 }
 
-impl Normalisation {
-    /// Statistics over every frame of the given parts (a standard deviation of zero becomes 1,
-    /// so that a constant column passes through unscaled).
-    pub fn fit<'a>(parts: impl IntoIterator<Item = &'a [Frame]>) -> Self {
-        let (mut n, mut nl) = (0f64, 0f64);
-        let (mut sl, mut sl2) = (0f64, 0f64);
-        let (mut sv, mut sv2, mut sw, mut sw2) = (0f64, 0f64, 0f64, 0f64);
-        for part in parts {
-            for f in part {
-                for &r in &f.ranges_m {
-                    sl += r as f64;
-                    sl2 += (r as f64) * (r as f64);
-                }
-                nl += BEAMS as f64;
-                let (v, w) = (f.linear_mps as f64, f.angular_rps as f64);
-                (sv, sv2, sw, sw2) = (sv + v, sv2 + v * v, sw + w, sw2 + w * w);
-                n += 1.0;
-            }
-        }
-        let stats = |s: f64, s2: f64, n: f64| {
-            if n == 0.0 {
-                return (0.0, 1.0);
-            }
-            let mean = s / n;
-            let std = (s2 / n - mean * mean).max(0.0).sqrt();
-            (mean as f32, if std > 1e-6 { std as f32 } else { 1.0 })
-        };
-        let (laser_mean, laser_std) = stats(sl, sl2, nl);
-        let (linear_mean, linear_std) = stats(sv, sv2, n);
-        let (angular_mean, angular_std) = stats(sw, sw2, n);
-        Self { laser_mean, laser_std, linear_mean, linear_std, angular_mean, angular_std }
-    }
-
+/// Applying normalisation statistics.
+pub trait Normalise {
     /// Normalised laser range.
+    fn laser(&self, r: f32) -> f32;
+    /// Normalised (linear, angular) command.
+    fn command(&self, v: f32, w: f32) -> (f32, f32);
+    /// De-normalised (linear, angular) command.
+    fn command_inverse(&self, v: f32, w: f32) -> (f32, f32);
+}
+
+impl Normalise for Normalisation {
     #[inline]
-    pub fn laser(&self, r: f32) -> f32 {
+    fn laser(&self, r: f32) -> f32 {
         (r - self.laser_mean) / self.laser_std
     }
 
-    /// Normalised (linear, angular) command.
     #[inline]
-    pub fn command(&self, v: f32, w: f32) -> (f32, f32) {
+    fn command(&self, v: f32, w: f32) -> (f32, f32) {
         ((v - self.linear_mean) / self.linear_std, (w - self.angular_mean) / self.angular_std)
     }
 
-    /// De-normalised (linear, angular) command.
     #[inline]
-    pub fn command_inverse(&self, v: f32, w: f32) -> (f32, f32) {
+    fn command_inverse(&self, v: f32, w: f32) -> (f32, f32) {
         (v * self.linear_std + self.linear_mean, w * self.angular_std + self.angular_mean)
     }
 }
@@ -201,7 +192,7 @@ mod tests {
         let mut frames: Vec<Frame> = (0..20).map(frame).collect();
         // Frame 10 lost: a gap between 9 and 11.
         frames.remove(10);
-        let norm = Normalisation::fit([frames.as_slice()]);
+        let norm = fit_normalisation([frames.as_slice()]);
         let (train, val) = split_frames(&frames, 0.3);
         assert_eq!(train.len() + val.len(), 19);
         let wt = windows(train, 0.1, &norm);
@@ -218,7 +209,7 @@ mod tests {
     #[test]
     fn normalisation_is_one_scalar_for_the_laser() {
         let frames: Vec<Frame> = (0..10).map(frame).collect();
-        let n = Normalisation::fit([frames.as_slice()]);
+        let n = fit_normalisation([frames.as_slice()]);
         assert!((n.laser_mean - 4.5).abs() < 1e-5);
         assert!((n.linear_mean - 4.5).abs() < 1e-5 && (n.angular_mean + 4.5).abs() < 1e-5);
         let (v, w) = n.command(7.0, -7.0);

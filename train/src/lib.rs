@@ -7,6 +7,13 @@
 #![deny(missing_docs)]
 
 pub mod autoencoder;
+pub mod config;
 pub mod data;
+pub mod export;
+pub mod finetune;
 pub mod matrix;
+pub mod offline;
+pub mod pipeline;
+pub mod plot;
+pub mod pretrain;
 pub mod rbm;

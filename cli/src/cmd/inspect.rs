@@ -6,11 +6,21 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A data set (.mmds).
+    /// A data set (.mmds) or a weights file (.mmae); the kind is told by the file's magic bytes.
     file: PathBuf,
 }
 
 pub fn run(args: Args) -> Result<()> {
+    let mut magic = [0u8; 8];
+    let n = std::fs::File::open(&args.file)
+        .and_then(|mut f| std::io::Read::read(&mut f, &mut magic))
+        .map_err(|e| anyhow::anyhow!("{}: {e}", args.file.display()))?;
+    if n == 8 && magic == mmae_weights::MAGIC {
+        let model = mmae_weights::load_path(&args.file).map_err(|e| anyhow::anyhow!("{}: {e}", args.file.display()))?;
+        println!("weights file {}", args.file.display());
+        print!("{}", model.summary());
+        return Ok(());
+    }
     let (data, damage) = Dataset::read_recovering(&args.file)?;
     let h = &data.header;
     let s = &h.sensor;

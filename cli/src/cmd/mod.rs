@@ -1,9 +1,13 @@
 //! One module per subcommand: its flags and its wiring.
 
+pub mod bench;
+pub mod eval_offline;
 pub mod inspect;
 pub mod npy;
 pub mod record;
 pub mod render;
+pub mod report;
+pub mod train;
 pub mod worlds;
 
 /// Parses `x,y,theta_degrees`.
