@@ -461,14 +461,20 @@ impl Pipeline<'_> {
     ) -> Result<(), PipelineError> {
         let c = &self.config;
         // Where the models start, and under which statistics.
+        // The data the starting point was trained on counts as this model's data too.
+        let mut earlier_data: Vec<String> = Vec::new();
         let (norm, starts): (Normalisation, Vec<(Target, Autoencoder)>) = match (&self.init, pretrained) {
-            (Some(model), _) => (model.normalisation, vec![(Target::of_model(model), export::from_model(model)?)]),
+            (Some(model), _) => {
+                earlier_data.clone_from(&model.metadata.dataset_digests);
+                (model.normalisation, vec![(Target::of_model(model), export::from_model(model)?)])
+            }
             (None, pretrained) => {
                 let p = match pretrained {
                     Some(p) => p,
                     None if self.pretrained_path().exists() => load_postcard(&self.pretrained_path())?,
                     None => return Err(PipelineError::NoPretrained(self.pretrained_path())),
                 };
+                earlier_data.clone_from(&p.data_digests);
                 let starts = self
                     .targets
                     .iter()
@@ -527,7 +533,7 @@ impl Pipeline<'_> {
             }
             let best_val = crate::finetune::validate(&state.best, &val, c.threads);
             let metadata = TrainingMetadata {
-                dataset_digests: report.pretrain_data.iter().chain(&report.finetune_data).cloned().collect(),
+                dataset_digests: earlier_data.iter().chain(&report.finetune_data).cloned().collect(),
                 seed: c.seed,
                 hyperparameters: c.as_pairs(),
                 epochs: state.epoch as u32,
