@@ -88,9 +88,10 @@ pub fn run(args: Args) -> Result<()> {
                 angular_true: idx.iter().map(|&k| held_out[k].angular_rps as f64).collect(),
                 generated: results
                     .iter()
-                    .map(|(_, r)| {
+                    .map(|(p, r)| {
                         let g = &r.generated[..n];
-                        (r.mode.label().to_string(), g.iter().map(|c| c.0 as f64).collect(), g.iter().map(|c| c.1 as f64).collect())
+                        let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                        (format!("{} ({stem})", r.mode.label()), g.iter().map(|c| c.0 as f64).collect(), g.iter().map(|c| c.1 as f64).collect())
                     })
                     .collect(),
             };
