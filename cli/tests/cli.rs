@@ -104,7 +104,19 @@ fn train_inspect_and_eval_offline_a_tiny_model() {
                 [finetune]\nmax_epochs = 2\nbatch_size = 10\n";
     std::fs::write(p.join("tiny.toml"), tiny).unwrap();
     let text = ok(
-        &["train", "--pretrain-data", "e.mmds", "--finetune-data", "s.mmds", "--out", "t", "--config", "tiny.toml", "--seed", "5"],
+        &[
+            "train",
+            "--pretrain-data",
+            "e.mmds",
+            "--finetune-data",
+            "s.mmds",
+            "--out",
+            "t",
+            "--config",
+            "tiny.toml",
+            "--seed",
+            "5",
+        ],
         p,
     );
     assert!(text.contains("smae-frame-dropout") && text.contains("validation command error"), "{text}");
@@ -113,7 +125,8 @@ fn train_inspect_and_eval_offline_a_tiny_model() {
     }
     let text = ok(&["inspect", "t/mmae.mmae"], p);
     assert!(text.contains("MMAE") || text.contains("mmae"), "{text}");
-    let text = ok(&["eval-offline", "--weights", "t/mmae.mmae", "--weights", "t/smae.mmae", "--data", "s.mmds", "--json"], p);
+    let text =
+        ok(&["eval-offline", "--weights", "t/mmae.mmae", "--weights", "t/smae.mmae", "--data", "s.mmds", "--json"], p);
     let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
     let modes: Vec<&str> = v["results"].as_array().unwrap().iter().map(|r| r["mode"].as_str().unwrap()).collect();
     assert_eq!(modes, ["MMAE-ZCI", "MMAE-PGCI", "SMAE"]);

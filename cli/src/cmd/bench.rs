@@ -17,6 +17,9 @@ pub struct Args {
 
 #[derive(Debug, clap::Subcommand)]
 enum What {
+    /// Time one engine step per mode (median, p99) against the time to read the same weight
+    /// bytes once, the memory-bandwidth bound.
+    Engine(super::bench_engine::BenchEngineArgs),
     /// Time one PCD update of each RBM and one fine-tuning step of each autoencoder at the
     /// paper's sizes (minibatch 100), as medians over repeated runs.
     Train {
@@ -46,7 +49,10 @@ fn median_ms(repeats: usize, mut f: impl FnMut()) -> f64 {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let What::Train { repeats, threads, json } = args.what;
+    let (repeats, threads, json) = match args.what {
+        What::Engine(a) => return super::bench_engine::run(a),
+        What::Train { repeats, threads, json } => (repeats, threads, json),
+    };
     let config = TrainConfig::default();
     let threads_used = if threads == 0 { faer::get_global_parallelism().degree() } else { threads };
     let mut rng = ChaCha8Rng::seed_from_u64(1);
@@ -69,7 +75,9 @@ pub fn run(args: Args) -> Result<()> {
         let mut state = PcdState::new(&rbm, &stage.pcd, &batch);
         let mut scratch = PcdScratch::default();
         let mut step_rng = ChaCha8Rng::seed_from_u64(2);
-        let ms = median_ms(repeats, || pcd_update(&mut rbm, &mut state, &stage.pcd, &batch, &mut step_rng, &mut scratch, threads));
+        let ms = median_ms(repeats, || {
+            pcd_update(&mut rbm, &mut state, &stage.pcd, &batch, &mut step_rng, &mut scratch, threads)
+        });
         pcd.push((name, ms));
         rbms.push(rbm);
     }

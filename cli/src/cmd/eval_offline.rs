@@ -56,10 +56,16 @@ pub fn run(args: Args) -> Result<()> {
                 })
             })
             .collect();
-        println!("{}", serde_json::json!({ "data": args.data.display().to_string(), "frames": held_out.len(), "results": list }));
+        println!(
+            "{}",
+            serde_json::json!({ "data": args.data.display().to_string(), "frames": held_out.len(), "results": list })
+        );
     } else {
         println!("{} held-out frames of {}", held_out.len(), args.data.display());
-        println!("{:<10} {:>8} {:>16} {:>17} {:>15}  weights", "mode", "windows", "linear RMSE m/s", "angular RMSE rad/s", "normalised MSE");
+        println!(
+            "{:<10} {:>8} {:>16} {:>17} {:>15}  weights",
+            "mode", "windows", "linear RMSE m/s", "angular RMSE rad/s", "normalised MSE"
+        );
         for (p, r) in &results {
             println!(
                 "{:<10} {:>8} {:>16.4} {:>17.4} {:>15.4}  {}",
@@ -78,7 +84,9 @@ pub fn run(args: Args) -> Result<()> {
         if first.frame_index.len() >= n && n > 0 {
             let idx = &first.frame_index[..n];
             let newest = idx[0];
-            let scans_m = (newest + 1 - mmae_train::data::SEQUENCE_LENGTH..=newest).map(|k| held_out[k].ranges_m.to_vec()).collect();
+            let scans_m = (newest + 1 - mmae_train::data::SEQUENCE_LENGTH..=newest)
+                .map(|k| held_out[k].ranges_m.to_vec())
+                .collect();
             let figure = CommandFigure {
                 title: format!("{} (held-out data)", args.data.display()),
                 scans_m,
@@ -91,7 +99,11 @@ pub fn run(args: Args) -> Result<()> {
                     .map(|(p, r)| {
                         let g = &r.generated[..n];
                         let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-                        (format!("{} ({stem})", r.mode.label()), g.iter().map(|c| c.0 as f64).collect(), g.iter().map(|c| c.1 as f64).collect())
+                        (
+                            format!("{} ({stem})", r.mode.label()),
+                            g.iter().map(|c| c.0 as f64).collect(),
+                            g.iter().map(|c| c.1 as f64).collect(),
+                        )
                     })
                     .collect(),
             };

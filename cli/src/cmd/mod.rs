@@ -1,6 +1,7 @@
 //! One module per subcommand: its flags and its wiring.
 
 pub mod bench;
+pub mod bench_engine;
 pub mod eval_offline;
 pub mod inspect;
 pub mod npy;

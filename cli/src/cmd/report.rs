@@ -34,7 +34,10 @@ pub fn loss_curves(report: &Report, path: &Path) -> Result<()> {
             log_y: true,
             curves: vec![
                 Curve { label: "training loss / 100".into(), points: pts(&|e| e.train_loss / 100.0) },
-                Curve { label: "validation command (newest)".into(), points: pts(&|e| e.validation.command_newest as f64) },
+                Curve {
+                    label: "validation command (newest)".into(),
+                    points: pts(&|e| e.validation.command_newest as f64),
+                },
                 Curve { label: "validation command (all)".into(), points: pts(&|e| e.validation.command_all as f64) },
                 Curve { label: "validation laser".into(), points: pts(&|e| e.validation.laser as f64) },
             ],

@@ -130,13 +130,25 @@ pub fn run(args: Args) -> Result<()> {
             ModelArg::SmaeFrameDropout => Target::SmaeFrameDropout,
         })
         .collect();
-    let pipeline = Pipeline { config, out: args.out.clone(), pretrain_data: &pretrain_data, finetune_data: &finetune_data, init, targets };
+    let pipeline = Pipeline {
+        config,
+        out: args.out.clone(),
+        pretrain_data: &pretrain_data,
+        finetune_data: &finetune_data,
+        init,
+        targets,
+    };
     let mut progress = Progress { bar: ProgressBar::hidden() };
     let report = pipeline.run(stage, &mut progress)?;
     progress.bar.finish_and_clear();
     let curves = args.out.join("loss_curves.png");
     crate::cmd::report::loss_curves(&report, &curves)?;
-    println!("training done in {:.0} s on {} threads; report in {}", report.seconds, report.threads, args.out.join("report.json").display());
+    println!(
+        "training done in {:.0} s on {} threads; report in {}",
+        report.seconds,
+        report.threads,
+        args.out.join("report.json").display()
+    );
     println!("loss curves in {}", curves.display());
     for f in &report.finetune {
         println!(

@@ -1,0 +1,172 @@
+//! The controller's configuration: every parameter with its unit, default and meaning.
+//!
+//! The daemon reads it from a TOML file (`--config`, by default
+//! `/etc/mmae/controller.toml` if it exists); any key left out keeps its default, an unknown key
+//! is an error. `mmae-controller --print-config` prints the defaults with their meanings.
+
+use crate::policy::DropoutConfig;
+use serde::{Deserialize, Serialize};
+
+/// Everything the controller can be told.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Control period in seconds (the network was trained at 10 Hz).
+    pub period_s: f64,
+    /// A scan older than this at a tick counts as missing, in seconds.
+    pub stale_after_s: f64,
+    /// A scan with more than this fraction of invalid beams counts as missing (0..1).
+    pub max_invalid_fraction: f32,
+    /// Frame-dropout thresholds.
+    pub dropout: DropoutConfig,
+    /// Slowest linear velocity sent, m/s (the P3-DX data sets never reverse).
+    pub min_linear_mps: f32,
+    /// Fastest linear velocity sent, m/s.
+    pub max_linear_mps: f32,
+    /// Largest angular velocity sent either way, rad/s.
+    pub max_angular_rps: f32,
+    /// Laser reconstruction error above which the linear velocity is scaled down (normalised
+    /// units squared; 0 turns the confidence measure off).
+    pub confidence_threshold: f32,
+    /// Lowest factor the linear velocity is scaled by at low confidence (0..1).
+    pub confidence_min_linear_scale: f32,
+    /// Prefix of the iceoryx2 service names ("" for the standard names).
+    pub service_prefix: String,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            period_s: 0.1,
+            stale_after_s: 0.15,
+            max_invalid_fraction: 0.2,
+            dropout: DropoutConfig::default(),
+            min_linear_mps: 0.0,
+            max_linear_mps: 0.45,
+            max_angular_rps: 1.0,
+            confidence_threshold: 0.0,
+            confidence_min_linear_scale: 0.3,
+            service_prefix: String::new(),
+        }
+    }
+}
+
+/// Errors reading the configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// Not TOML, an unknown key or a wrong type.
+    #[error("controller config: {0}")]
+    Parse(String),
+    /// A value out of range.
+    #[error("controller config: {key} = {value}: {requirement}")]
+    Invalid {
+        /// The key.
+        key: &'static str,
+        /// The value.
+        value: String,
+        /// What it must be.
+        requirement: &'static str,
+    },
+}
+
+impl ControllerConfig {
+    /// Parses TOML; keys left out keep their defaults.
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let c: Self = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks every value's range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |key, value: &dyn std::fmt::Display, requirement| {
+            Err(ConfigError::Invalid { key, value: value.to_string(), requirement })
+        };
+        if !(self.period_s > 0.0 && self.period_s <= 10.0) {
+            return bad("period_s", &self.period_s, "must be in (0, 10] seconds");
+        }
+        if !(self.stale_after_s > 0.0) {
+            return bad("stale_after_s", &self.stale_after_s, "must be positive");
+        }
+        if !(0.0..=1.0).contains(&self.max_invalid_fraction) {
+            return bad("max_invalid_fraction", &self.max_invalid_fraction, "must be in 0..1");
+        }
+        if self.dropout.max_missing_in_window >= crate::policy::WINDOW {
+            return bad("dropout.max_missing_in_window", &self.dropout.max_missing_in_window, "must be below 5");
+        }
+        if !(self.min_linear_mps <= self.max_linear_mps && self.max_linear_mps.is_finite()) {
+            return bad("max_linear_mps", &self.max_linear_mps, "must be finite and >= min_linear_mps");
+        }
+        if !(self.max_angular_rps >= 0.0 && self.max_angular_rps.is_finite()) {
+            return bad("max_angular_rps", &self.max_angular_rps, "must be finite and >= 0");
+        }
+        if !(self.confidence_threshold >= 0.0) {
+            return bad("confidence_threshold", &self.confidence_threshold, "must be >= 0");
+        }
+        if !(0.0..=1.0).contains(&self.confidence_min_linear_scale) {
+            return bad("confidence_min_linear_scale", &self.confidence_min_linear_scale, "must be in 0..1");
+        }
+        Ok(())
+    }
+
+    /// The defaults as commented TOML, one line of meaning per key.
+    pub fn documented_defaults() -> String {
+        let d = Self::default();
+        format!(
+            "# mmae-controller configuration; every key is optional.\n\
+             # Control period, seconds (the network was trained at 10 Hz).\n\
+             period_s = {}\n\
+             # A scan older than this at a tick counts as missing, seconds.\n\
+             stale_after_s = {}\n\
+             # A scan with more than this fraction of invalid beams counts as missing (0..1).\n\
+             max_invalid_fraction = {}\n\
+             # Slowest and fastest linear velocity sent, m/s.\n\
+             min_linear_mps = {}\n\
+             max_linear_mps = {}\n\
+             # Largest angular velocity sent either way, rad/s.\n\
+             max_angular_rps = {}\n\
+             # Laser reconstruction error above which the speed is scaled down (0 = off).\n\
+             confidence_threshold = {}\n\
+             # Lowest factor the linear velocity is scaled by at low confidence (0..1).\n\
+             confidence_min_linear_scale = {}\n\
+             # Prefix of the iceoryx2 service names (empty: the standard names).\n\
+             service_prefix = \"{}\"\n\
+             \n\
+             [dropout]\n\
+             # More missing frames than this in the 5-frame window stop the robot.\n\
+             max_missing_in_window = {}\n\
+             # The newest frame missing more often than this in a row stops the robot.\n\
+             max_newest_missing_in_a_row = {}\n",
+            d.period_s,
+            d.stale_after_s,
+            d.max_invalid_fraction,
+            d.min_linear_mps,
+            d.max_linear_mps,
+            d.max_angular_rps,
+            d.confidence_threshold,
+            d.confidence_min_linear_scale,
+            d.service_prefix,
+            d.dropout.max_missing_in_window,
+            d.dropout.max_newest_missing_in_a_row,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn documented_defaults_parse_to_the_defaults() {
+        assert_eq!(
+            ControllerConfig::from_toml(&ControllerConfig::documented_defaults()).unwrap(),
+            ControllerConfig::default()
+        );
+        let c = ControllerConfig::from_toml("max_linear_mps = 0.3\n[dropout]\nmax_missing_in_window = 1\n").unwrap();
+        assert_eq!(c.max_linear_mps, 0.3);
+        assert_eq!(c.dropout.max_missing_in_window, 1);
+        assert_eq!(c.dropout.max_newest_missing_in_a_row, 1);
+        assert!(ControllerConfig::from_toml("speed = 1\n").unwrap_err().to_string().contains("speed"));
+        assert!(ControllerConfig::from_toml("period_s = -1\n").unwrap_err().to_string().contains("period_s"));
+    }
+}
