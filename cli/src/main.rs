@@ -34,6 +34,8 @@ enum Command {
     EvalOffline(cmd::eval_offline::Args),
     /// Benchmarks that print timings measured on this machine.
     Bench(cmd::bench::Args),
+    /// The controller's confidence threshold from a model's error on held-out data.
+    Calibrate(cmd::calibrate::Args),
 }
 
 fn main() -> ExitCode {
@@ -47,6 +49,7 @@ fn main() -> ExitCode {
         Command::Train(args) => cmd::train::run(args),
         Command::EvalOffline(args) => cmd::eval_offline::run(args),
         Command::Bench(args) => cmd::bench::run(args),
+        Command::Calibrate(args) => cmd::calibrate::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -135,3 +135,14 @@ fn train_inspect_and_eval_offline_a_tiny_model() {
     let config = ok(&["train", "--print-config"], p);
     assert!(config.contains("[laser_rbm.pcd]") && config.contains("hidden = 1358"), "{config}");
 }
+
+#[test]
+fn calibrate_prints_a_confidence_threshold_for_the_shipped_smae() {
+    let dir = tempfile::tempdir().unwrap();
+    ok(&["record", "--world", "short", "--duration", "30", "--seed", "4", "--out", "s.mmds"], dir.path());
+    let weights = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/smae.mmae");
+    let text = ok(&["calibrate", "--weights", weights, "--data", "s.mmds", "--validation-fraction", "1"], dir.path());
+    let line = text.lines().find(|l| l.starts_with("confidence_threshold = ")).expect(&text);
+    let t: f32 = line["confidence_threshold = ".len()..].parse().unwrap();
+    assert!(t > 0.0 && t.is_finite(), "{text}");
+}

@@ -188,3 +188,21 @@ fn commands_are_what_the_engine_gives_for_the_same_frames_and_identical_every_ru
         }
     }
 }
+
+#[test]
+fn low_confidence_is_flagged_and_reported_in_0_to_1() {
+    let engine_config = EngineConfig::new(Mode::Smae)
+        .with_confidence(mmae_engine::Confidence { threshold: 1e-9, min_linear_scale: 0.3 });
+    let engine = Engine::load(&model(), engine_config).unwrap();
+    let config = ControllerConfig { confidence_threshold: 1e-9, ..ControllerConfig::default() };
+    let mut core = ControllerCore::new(engine, config);
+    let arrivals = script(6, |_, _| {});
+    let mut last = None;
+    for t in 1..=6u64 {
+        let newest = arrivals.iter().find(|a| a.scan.seq == t).map(|a| &a.scan);
+        last = Some(core.tick(t * PERIOD, newest).command);
+    }
+    let c = last.unwrap();
+    assert!(c.flags & cmd_flags::LOW_CONFIDENCE != 0, "flags {:#x}", c.flags);
+    assert!(c.confidence > 0.0 && c.confidence < 1.0, "{}", c.confidence);
+}

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod bench_engine;
+pub mod calibrate;
 pub mod eval_offline;
 pub mod inspect;
 pub mod npy;
