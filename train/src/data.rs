@@ -199,7 +199,7 @@ mod tests {
         let wv = windows(val, 0.1, &norm);
         // Training frames 0..=12 without 10: runs 0..=9 (6 windows) and 11..=13 (none).
         assert_eq!(train.len(), 13);
-        assert_eq!(wt.len(), 6 + 0);
+        assert_eq!(wt.len(), 6);
         // Validation frames 14..=19 (6 frames): 2 windows, none including a training frame.
         assert_eq!(wv.len(), 2);
         let first_val_range = norm.laser(14.0);
