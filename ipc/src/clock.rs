@@ -1,4 +1,54 @@
-//! The time base of every `stamp_ns` field.
+//! The time base of every `stamp_ns` field, and the injected clock of every loop that decides
+//! by time (the controller's dropout policy, the bridge's watchdog, the driver's reconnect).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// A source of monotonic time in nanoseconds.
+pub trait Clock {
+    /// Now, in nanoseconds of a monotonic clock.
+    fn now_ns(&self) -> u64;
+}
+
+/// `CLOCK_MONOTONIC`, the clock every `stamp_ns` uses.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MonotonicClock;
+
+impl Clock for MonotonicClock {
+    fn now_ns(&self) -> u64 {
+        monotonic_now_ns()
+    }
+}
+
+/// A clock that only moves when told; clones share one time, so a test steps the clock that
+/// the code under test reads.
+#[derive(Debug, Clone, Default)]
+pub struct SimClock {
+    now: Arc<AtomicU64>,
+}
+
+impl SimClock {
+    /// A clock standing at `start_ns`.
+    pub fn new(start_ns: u64) -> Self {
+        Self { now: Arc::new(AtomicU64::new(start_ns)) }
+    }
+
+    /// Moves the clock to `t_ns`.
+    pub fn set(&self, t_ns: u64) {
+        self.now.store(t_ns, Ordering::SeqCst);
+    }
+
+    /// Moves the clock on by `dt_ns`.
+    pub fn advance(&self, dt_ns: u64) {
+        self.now.fetch_add(dt_ns, Ordering::SeqCst);
+    }
+}
+
+impl Clock for SimClock {
+    fn now_ns(&self) -> u64 {
+        self.now.load(Ordering::SeqCst)
+    }
+}
 
 /// CLOCK_MONOTONIC now, in nanoseconds: the clock every `stamp_ns` in the messages uses.
 ///
@@ -17,6 +67,18 @@ pub fn monotonic_now_ns() -> u64 {
 
 #[cfg(test)]
 mod tests {
+    use super::{Clock, SimClock};
+
+    #[test]
+    fn sim_clock_clones_share_time() {
+        let clock = SimClock::new(5);
+        let other = clock.clone();
+        clock.advance(10);
+        assert_eq!(other.now_ns(), 15);
+        other.set(100);
+        assert_eq!(clock.now_ns(), 100);
+    }
+
     #[test]
     fn monotonic_does_not_go_back() {
         let a = super::monotonic_now_ns();

@@ -107,7 +107,7 @@
 
 #![deny(missing_docs)]
 
-mod clock;
+pub mod clock;
 mod cmd_vel;
 mod error;
 pub mod flags;
@@ -117,7 +117,7 @@ pub mod services;
 mod status;
 mod topic;
 
-pub use clock::monotonic_now_ns;
+pub use clock::{Clock, MonotonicClock, SimClock, monotonic_now_ns};
 pub use cmd_vel::{ControlMode, VelocityCommand};
 pub use error::{
     ConnectionError, OpenError, PublisherError, ReceiveError, SendError, SubscriberError, UnknownValue, WaitError,
