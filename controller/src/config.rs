@@ -15,7 +15,8 @@ pub struct ControllerConfig {
     pub period_s: f64,
     /// A scan older than this at a tick counts as missing, in seconds.
     pub stale_after_s: f64,
-    /// A scan with more than this fraction of invalid beams counts as missing (0..1).
+    /// A scan with more than this fraction of invalid beams (NaN, negative, out of range; a beam
+    /// with no return is free space, not invalid) counts as missing (0..1).
     pub max_invalid_fraction: f32,
     /// Frame-dropout thresholds.
     pub dropout: DropoutConfig,
@@ -118,7 +119,8 @@ impl ControllerConfig {
              period_s = {}\n\
              # A scan older than this at a tick counts as missing, seconds.\n\
              stale_after_s = {}\n\
-             # A scan with more than this fraction of invalid beams counts as missing (0..1).\n\
+             # A scan with more than this fraction of invalid beams (NaN, negative, out of range;\n\
+             # a beam with no return, +inf, is free space) counts as missing (0..1).\n\
              max_invalid_fraction = {}\n\
              # Slowest and fastest linear velocity sent, m/s.\n\
              min_linear_mps = {}\n\

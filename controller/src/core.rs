@@ -109,7 +109,12 @@ impl ControllerCore {
         VelocityCommand::stop(now_ns, self.seq, self.mode)
     }
 
-    /// Replaces invalid beams by the maximum range; returns how many there were.
+    /// Replaces invalid beams by the maximum range; returns how many were invalid.
+    ///
+    /// A beam with no return (`+INFINITY`: nothing within the sensor's range) is a valid
+    /// reading of free space, as the simulator's maximum range is, so it enters as the maximum
+    /// and does not count towards the invalid fraction; a corridor seen along its length has
+    /// many. NaN (dazzle, device error), negative or finite out-of-range values are invalid.
     fn clean_scan(&mut self, scan: &LaserScan) -> usize {
         // The engine clamps every range to the model's maximum range, the value the simulator
         // reports for no return, so an invalid beam enters as exactly that.
@@ -120,7 +125,9 @@ impl ControllerCore {
                 *c = r;
             } else {
                 *c = max;
-                invalid += 1;
+                if r != f32::INFINITY {
+                    invalid += 1;
+                }
             }
         }
         invalid

@@ -139,6 +139,20 @@ fn stale_stamps_and_garbage_scans_are_missing_frames() {
 }
 
 #[test]
+fn beams_with_no_return_are_free_space_not_garbage() {
+    // Looking down a long corridor in millimetre mode (8 m range), half the beams see nothing.
+    let arrivals = script(7, |t, v| {
+        let a = v.iter_mut().find(|a| a.scan.seq == t).unwrap();
+        for r in a.scan.ranges_m.iter_mut().skip(45).take(90) {
+            *r = f32::INFINITY;
+        }
+    });
+    let out = run(&arrivals, 7);
+    assert!(out.iter().all(|(_, missing)| missing.is_none()), "{out:?}");
+    assert_eq!(flags(&out), "SSSSDDD");
+}
+
+#[test]
 fn a_few_invalid_beams_are_replaced_by_the_maximum_range() {
     let arrivals = script(6, |t, v| {
         if t == 5 {
