@@ -44,7 +44,7 @@ enum PrecisionArg {
 #[command(name = "mmae-controller", version)]
 struct Args {
     /// Weights file (.mmae) to run.
-    #[arg(long, default_value = "/usr/share/mmae/weights/smae.mmae")]
+    #[arg(long, default_value = "/usr/local/share/mmae/weights/smae.mmae")]
     weights: PathBuf,
     /// How to run the model: an MMAE runs as zci or pgci, an SMAE as smae.
     #[arg(long, value_enum, default_value = "smae")]
@@ -61,6 +61,10 @@ struct Args {
     /// Print the default configuration with the meaning of every key, and exit.
     #[arg(long)]
     print_config: bool,
+    /// Lock all memory (mlockall) after loading the weights, so the realtime cycle never waits
+    /// for a page fault; needs a memory-lock limit that allows it (LimitMEMLOCK=infinity).
+    #[arg(long)]
+    lock_memory: bool,
 }
 
 const DEFAULT_CONFIG: &str = "/etc/mmae/controller.toml";
@@ -139,6 +143,10 @@ fn run() -> Result<()> {
         "weights loaded"
     );
 
+    if args.lock_memory {
+        lock_memory()?;
+    }
+
     let services = if config.service_prefix.is_empty() {
         Services::production()
     } else {
@@ -186,5 +194,17 @@ fn run() -> Result<()> {
     daemon.stop();
     let _ = sd_notify::notify(&[NotifyState::Stopping, NotifyState::Status("stopped: published a stop")]);
     tracing::info!("terminated: published a stop; {}", daemon.summary());
+    Ok(())
+}
+
+/// Locks the process's current and future pages in memory.
+fn lock_memory() -> Result<()> {
+    // SAFETY: mlockall takes flags only and touches no memory of ours.
+    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if rc != 0 {
+        let err = std::io::Error::last_os_error();
+        bail!("--lock-memory: mlockall failed: {err} (raise the memory-lock limit, e.g. LimitMEMLOCK=infinity)");
+    }
+    tracing::info!("memory locked");
     Ok(())
 }
