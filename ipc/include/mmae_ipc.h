@@ -27,6 +27,9 @@ extern "C" {
 #define MMAE_SERVICE_SCAN_EVENT "mmae/scan/event"
 #define MMAE_SERVICE_CMD_VEL "mmae/cmd_vel"
 #define MMAE_SERVICE_CMD_VEL_EVENT "mmae/cmd_vel/event"
+/* What the motor bridge sent to the robot (after limits and watchdog); QoS as MMAE_QOS_CMD_VEL_*. */
+#define MMAE_SERVICE_CMD_VEL_EXECUTED "mmae/cmd_vel_executed"
+#define MMAE_SERVICE_CMD_VEL_EXECUTED_EVENT "mmae/cmd_vel_executed/event"
 #define MMAE_SERVICE_ODOM "mmae/odom"
 #define MMAE_SERVICE_ODOM_EVENT "mmae/odom/event"
 #define MMAE_SERVICE_STATUS "mmae/status"

@@ -22,6 +22,7 @@
 //! |---|---|---|---|---|
 //! | `mmae/scan` | [`LaserScan`] (`mmae::LaserScan`, 760 B) | laser driver | controller, recorders, viewers | [`Qos::SCAN`]: history 1, buffer 8, 2 publishers |
 //! | `mmae/cmd_vel` | [`VelocityCommand`] (`mmae::VelocityCommand`, 48 B) | controller, teleop | motor bridge, recorders | [`Qos::CMD_VEL`]: history 0, buffer 4, 2 publishers |
+//! | `mmae/cmd_vel_executed` | [`VelocityCommand`] | motor bridge (what it sent to the robot) | recorders, monitors | [`Qos::CMD_VEL`] |
 //! | `mmae/odom` | [`Odometry`] (`mmae::Odometry`, 72 B) | motor bridge | recorders, tests | [`Qos::ODOM`]: history 1, buffer 8, 2 publishers |
 //! | `mmae/status` | [`NodeStatus`] (`mmae::NodeStatus`, 192 B) | every daemon | monitors, tests | [`Qos::STATUS`]: history 1, buffer 16, 8 publishers |
 //!
@@ -129,6 +130,7 @@ pub use services::{Qos, Services, ServicesError, TopicNames};
 pub use status::{LifecycleState, NodeStatus};
 pub use topic::{
     EventCounts, Ipc, Message, PublishError, Publisher, RawPublisher, Sample, Subscriber, Topic, events, open_cmd_vel,
+    open_cmd_vel_executed,
     open_odom, open_scan, open_status, publish, publish_scan,
 };
 

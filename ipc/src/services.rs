@@ -19,6 +19,12 @@ pub const SCAN_EVENT: &str = "mmae/scan/event";
 pub const CMD_VEL: &str = "mmae/cmd_vel";
 /// Event service paired with [`CMD_VEL`].
 pub const CMD_VEL_EVENT: &str = "mmae/cmd_vel/event";
+/// Publish-subscribe service of [`VelocityCommand`](crate::VelocityCommand) too: what the motor
+/// bridge actually sent to the robot each cycle, after its limits and watchdog (a stop when
+/// commands went stale). Recorders of demonstrations subscribe here. Same QoS as [`CMD_VEL`].
+pub const CMD_VEL_EXECUTED: &str = "mmae/cmd_vel_executed";
+/// Event service paired with [`CMD_VEL_EXECUTED`].
+pub const CMD_VEL_EXECUTED_EVENT: &str = "mmae/cmd_vel_executed/event";
 /// Publish-subscribe service of [`Odometry`](crate::Odometry): motor bridge to anyone.
 pub const ODOM: &str = "mmae/odom";
 /// Event service paired with [`ODOM`].
@@ -139,6 +145,7 @@ pub struct Services {
     prefix: String,
     scan: TopicNames,
     cmd_vel: TopicNames,
+    cmd_vel_executed: TopicNames,
     odom: TopicNames,
     status: TopicNames,
 }
@@ -154,6 +161,7 @@ impl Services {
             prefix: prefix.to_owned(),
             scan: topic_names(prefix, SCAN)?,
             cmd_vel: topic_names(prefix, CMD_VEL)?,
+            cmd_vel_executed: topic_names(prefix, CMD_VEL_EXECUTED)?,
             odom: topic_names(prefix, ODOM)?,
             status: topic_names(prefix, STATUS)?,
         })
@@ -178,6 +186,11 @@ impl Services {
     /// [`CMD_VEL`] and [`CMD_VEL_EVENT`] under the prefix.
     pub fn cmd_vel(&self) -> &TopicNames {
         &self.cmd_vel
+    }
+
+    /// [`CMD_VEL_EXECUTED`] and [`CMD_VEL_EXECUTED_EVENT`] under the prefix.
+    pub fn cmd_vel_executed(&self) -> &TopicNames {
+        &self.cmd_vel_executed
     }
 
     /// [`ODOM`] and [`ODOM_EVENT`] under the prefix.
@@ -266,6 +279,8 @@ mod tests {
         assert_eq!(s.scan().event.as_str(), SCAN_EVENT);
         assert_eq!(s.cmd_vel().data.as_str(), CMD_VEL);
         assert_eq!(s.cmd_vel().event.as_str(), CMD_VEL_EVENT);
+        assert_eq!(s.cmd_vel_executed().data.as_str(), CMD_VEL_EXECUTED);
+        assert_eq!(s.cmd_vel_executed().event.as_str(), CMD_VEL_EXECUTED_EVENT);
         assert_eq!(s.odom().data.as_str(), ODOM);
         assert_eq!(s.odom().event.as_str(), ODOM_EVENT);
         assert_eq!(s.status().data.as_str(), STATUS);

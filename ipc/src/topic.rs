@@ -263,6 +263,12 @@ pub fn open_cmd_vel(node: &Node<Ipc>, services: &Services) -> Result<Topic<Veloc
     Topic::open(node, services)
 }
 
+/// Opens the topic of executed [`VelocityCommand`]s
+/// ([`CMD_VEL_EXECUTED`](crate::services::CMD_VEL_EXECUTED)) with [`Qos::CMD_VEL`].
+pub fn open_cmd_vel_executed(node: &Node<Ipc>, services: &Services) -> Result<Topic<VelocityCommand>, OpenError> {
+    Topic::open_names(node, services.cmd_vel_executed())
+}
+
 /// Opens the [`Odometry`] topic ([`ODOM`](crate::services::ODOM)) with [`Qos::ODOM`].
 pub fn open_odom(node: &Node<Ipc>, services: &Services) -> Result<Topic<Odometry>, OpenError> {
     Topic::open(node, services)

@@ -99,6 +99,8 @@ fn string_constants() -> Vec<(&'static str, &'static str)> {
         ("MMAE_SERVICE_SCAN_EVENT", services::SCAN_EVENT),
         ("MMAE_SERVICE_CMD_VEL", services::CMD_VEL),
         ("MMAE_SERVICE_CMD_VEL_EVENT", services::CMD_VEL_EVENT),
+        ("MMAE_SERVICE_CMD_VEL_EXECUTED", services::CMD_VEL_EXECUTED),
+        ("MMAE_SERVICE_CMD_VEL_EXECUTED_EVENT", services::CMD_VEL_EXECUTED_EVENT),
         ("MMAE_SERVICE_ODOM", services::ODOM),
         ("MMAE_SERVICE_ODOM_EVENT", services::ODOM_EVENT),
         ("MMAE_SERVICE_STATUS", services::STATUS),
