@@ -8,9 +8,11 @@
 //!   the deterministic tests replay exact scan arrival patterns on a simulated [`clock`];
 //! - [`daemon::Daemon`]: the `mmae-controller` process's loop on iceoryx2 (scans in, commands
 //!   and status out) with absolute deadlines;
-//! - [`config::ControllerConfig`]: every parameter, its unit, default and meaning.
+//! - [`config::ControllerConfig`]: every parameter, its unit, default and meaning;
+//! - [`cli`]: the `mmae-controller` command line.
 #![deny(missing_docs)]
 
+pub mod cli;
 pub mod clock;
 pub mod config;
 pub mod core;

@@ -507,6 +507,33 @@ impl Engine {
         self.finish(v, w, error)
     }
 
+    /// Runs [`step`](Engine::step) as if the window slots flagged in `missing` (oldest first)
+    /// held missing frames, and leaves the window as it was.
+    ///
+    /// This is the missing-frame experiment of Sergeant et al. (Table 4), in which the same
+    /// slots of every window are empty. A stream of scans cannot lose frames that way, since a
+    /// frame that arrives passes through every slot, so [`push_missing`](Engine::push_missing)
+    /// cannot express it. The PGCI command feedback is kept. Allocates nothing: the masked
+    /// frames wait on the stack.
+    pub fn step_masked(&mut self, missing: [bool; FRAMES]) -> Output {
+        let mut saved = [[0.0f32; BEAMS]; FRAMES];
+        let present = self.present;
+        let x = self.laser.as_mut_slice();
+        for f in (0..FRAMES).filter(|&f| missing[f]) {
+            let frame = &mut x[f * BEAMS..(f + 1) * BEAMS];
+            saved[f].copy_from_slice(frame);
+            frame.fill(0.0);
+            self.present[f] = false;
+        }
+        let out = self.step();
+        let x = self.laser.as_mut_slice();
+        for f in (0..FRAMES).filter(|&f| missing[f]) {
+            x[f * BEAMS..(f + 1) * BEAMS].copy_from_slice(&saved[f]);
+        }
+        self.present = present;
+        out
+    }
+
     /// The mean squared laser reconstruction error over the present frames; `None` if the
     /// measure is off, `Some(None)` if no frame is present.
     fn reconstruction_error(&mut self) -> Option<Option<f32>> {

@@ -8,9 +8,10 @@
 //! lock another thread holds, page-fault, or fail; any of these turns a 0.3 ms step into a
 //! missed deadline, and a missed deadline leaves the motors on a stale command. So every
 //! buffer is allocated once in [`Engine::load`] / [`Engine::from_model`], and
-//! [`Engine::push_scan`], [`Engine::push_missing`], [`Engine::step`] and [`Engine::reset`]
-//! only write into them (a counting allocator in the tests proves it). The crate is `no_std`
-//! with `alloc` for that one-time allocation, so it could run on a microcontroller.
+//! [`Engine::push_scan`], [`Engine::push_missing`], [`Engine::step`],
+//! [`Engine::step_masked`] and [`Engine::reset`] only write into them (a counting allocator in
+//! the tests proves it). The crate is `no_std` with `alloc` for that one-time allocation, so it
+//! could run on a microcontroller.
 //!
 //! # The method
 //!

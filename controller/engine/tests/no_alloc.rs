@@ -1,4 +1,5 @@
-//! After load, pushing scans, pushing missing frames, stepping and resetting allocate nothing,
+//! After load, pushing scans, pushing missing frames, stepping (masked or not) and resetting
+//! allocate nothing,
 //! in every mode, with and without the confidence measure, in f32 and f16, with both kernels.
 
 mod common;
@@ -88,6 +89,11 @@ fn push_step_and_reset_allocate_nothing() {
                                     Some(s) => engine.push_scan(s).unwrap(),
                                     None => engine.push_missing(),
                                 },
+                                // Every seventh step masks the middle three slots, as in the paper's Table 4.
+                                1 if call % 7 == 1 => {
+                                    let out = engine.step_masked([false, true, true, true, false]);
+                                    sink += out.linear_mps;
+                                }
                                 1 => {
                                     let out = engine.step();
                                     sink += out.linear_mps + out.confidence.unwrap_or(0.0);

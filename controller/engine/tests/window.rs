@@ -1,5 +1,6 @@
 //! The 5-frame window: normalisation, order (oldest first), missing frames as zeros, the
-//! start-up zeros, range clamping, rejected scans, the PGCI command feedback and reset.
+//! start-up zeros, range clamping, rejected scans, the PGCI command feedback, masked steps and
+//! reset.
 
 // Index loops read more clearly than zips where several arrays share an index.
 #![allow(clippy::needless_range_loop)]
@@ -200,5 +201,33 @@ fn reset_forgets_everything() {
         e.push_scan(&scan(2.0)).unwrap();
         fresh.push_scan(&scan(2.0)).unwrap();
         assert_eq!(e.step(), fresh.step());
+    }
+}
+
+#[test]
+fn a_masked_step_sees_empty_slots_and_leaves_the_window_alone() {
+    for mode in Mode::ALL {
+        let (mut e, _) = engine(mode);
+        let (mut holes, _) = engine(mode);
+        let mut rng = Rng(11);
+        let scans: Vec<[f32; BEAMS]> = (0..5).map(|k| corridor_scan(0.1, 0.05 * k as f32, &mut rng)).collect();
+        // `holes` has slots 1..=3 missing in the window it steps on; `e` has them all.
+        let mask = [false, true, true, true, false];
+        for (slot, s) in scans.iter().enumerate() {
+            e.push_scan(s).unwrap();
+            if mask[slot] { holes.push_missing() } else { holes.push_scan(s).unwrap() }
+        }
+        let window = e.laser_window().to_vec();
+        let (present, commands) = (e.frames_present(), e.command_window());
+        let masked = e.step_masked(mask);
+        let reference = holes.step();
+        assert_eq!(masked, reference, "{mode}");
+        assert_eq!(e.laser_window(), &window[..], "{mode}");
+        assert_eq!(e.frames_present(), present);
+        assert_eq!(e.command_window(), commands);
+        // PGCI feeds back the masked step's command, like any other step's.
+        e.push_scan(&scans[0]).unwrap();
+        holes.push_scan(&scans[0]).unwrap();
+        assert_eq!(e.command_window(), holes.command_window(), "{mode}");
     }
 }

@@ -1,0 +1,222 @@
+//! The `mmae-controller` command line: runs a trained autoencoder at 10 Hz on the scans of
+//! `mmae/scan` and publishes velocity commands on `mmae/cmd_vel`, stopping the robot when scans
+//! go missing. The binary `mmae-controller` is [`main`]; `mmae demo` runs the same code in a
+//! process of its own through [`main_from`].
+
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use iceoryx2::prelude::*;
+use crate::clock::MonotonicClock;
+use crate::config::ControllerConfig;
+use crate::core::ControllerCore;
+use crate::daemon::{Cycle, Daemon, Ports};
+use mmae_engine::{Confidence, Engine, EngineConfig, Limits, Mode, Precision};
+use mmae_ipc::Services;
+use sd_notify::NotifyState;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum ModeArg {
+    /// MMAE with zero command input.
+    Zci,
+    /// MMAE with the previously generated commands fed back.
+    Pgci,
+    /// Sensor-only autoencoder.
+    Smae,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum PrecisionArg {
+    /// 32-bit weights.
+    F32,
+    /// 16-bit weights (half the memory traffic; commands within 1e-3 of f32).
+    F16,
+}
+
+/// Runs a trained multimodal deep autoencoder on the laser scans and publishes velocity
+/// commands, 10 times a second. Missing or stale scans degrade the command and, when too many
+/// are missing, stop the robot until a full window of fresh scans has arrived.
+///
+/// Under systemd (Type=notify) it reports READY=1 once the weights and iceoryx2 are up,
+/// WATCHDOG=1 every cycle and STATUS= once a second; SIGTERM publishes a stop and exits 0.
+#[derive(Debug, Parser)]
+#[command(name = "mmae-controller", version)]
+struct Args {
+    /// Weights file (.mmae) to run.
+    #[arg(long, default_value = "/usr/local/share/mmae/weights/smae.mmae")]
+    weights: PathBuf,
+    /// How to run the model: an MMAE runs as zci or pgci, an SMAE as smae.
+    #[arg(long, value_enum, default_value = "smae")]
+    mode: ModeArg,
+    /// TOML configuration [default: /etc/mmae/controller.toml if it exists].
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Prefix of the iceoryx2 service names (overrides the config file).
+    #[arg(long)]
+    service_prefix: Option<String>,
+    /// Weight precision.
+    #[arg(long, value_enum, default_value = "f32")]
+    precision: PrecisionArg,
+    /// Print the default configuration with the meaning of every key, and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// Lock all memory (mlockall) after loading the weights, so the realtime cycle never waits
+    /// for a page fault; needs a memory-lock limit that allows it (LimitMEMLOCK=infinity).
+    #[arg(long)]
+    lock_memory: bool,
+}
+
+const DEFAULT_CONFIG: &str = "/etc/mmae/controller.toml";
+
+fn load_config(args: &Args) -> Result<ControllerConfig> {
+    let path = match &args.config {
+        Some(p) => Some(p.clone()),
+        None => std::path::Path::new(DEFAULT_CONFIG).exists().then(|| PathBuf::from(DEFAULT_CONFIG)),
+    };
+    let mut config = match &path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            ControllerConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))?
+        }
+        None => ControllerConfig::default(),
+    };
+    if let Some(prefix) = &args.service_prefix {
+        config.service_prefix = prefix.clone();
+    }
+    Ok(config)
+}
+
+/// Runs the controller with the process's command line; the exit code to return.
+pub fn main() -> std::process::ExitCode {
+    main_from(std::env::args_os())
+}
+
+/// Runs the controller with the command line `args` (the first is the program name).
+pub fn main_from<I, T>(args: I) -> std::process::ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let args = Args::parse_from(args);
+    let _ = tracing_subscriber::fmt().with_target(false).with_writer(std::io::stderr).try_init();
+    match run(args) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            let _ = sd_notify::notify(&[NotifyState::Status(&format!("failed: {e:#}"))]);
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    if args.print_config {
+        print!("{}", ControllerConfig::documented_defaults());
+        return Ok(());
+    }
+    let config = load_config(&args)?;
+    // SIGTERM and SIGINT only raise a flag; the loop publishes a stop and exits.
+    let terminate = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(signal, Arc::clone(&terminate)).context("installing the signal handler")?;
+    }
+
+    let mode = match args.mode {
+        ModeArg::Zci => Mode::Zci,
+        ModeArg::Pgci => Mode::Pgci,
+        ModeArg::Smae => Mode::Smae,
+    };
+    let precision = match args.precision {
+        PrecisionArg::F32 => Precision::F32,
+        PrecisionArg::F16 => Precision::F16,
+    };
+    let mut engine_config = EngineConfig::new(mode).with_precision(precision).with_limits(Limits {
+        linear_min_mps: config.min_linear_mps,
+        linear_max_mps: config.max_linear_mps,
+        angular_max_rps: config.max_angular_rps,
+        ..Limits::default()
+    });
+    if config.confidence_threshold > 0.0 {
+        engine_config = engine_config.with_confidence(Confidence {
+            threshold: config.confidence_threshold,
+            min_linear_scale: config.confidence_min_linear_scale,
+        });
+    }
+    let engine = Engine::load_path(&args.weights, engine_config)
+        .with_context(|| format!("loading the weights {}", args.weights.display()))?;
+    tracing::info!(
+        weights = %args.weights.display(),
+        mode = mode.label(),
+        kernel = engine.kernel().name(),
+        precision = precision.name(),
+        "weights loaded"
+    );
+
+    if args.lock_memory {
+        lock_memory()?;
+    }
+
+    let services = if config.service_prefix.is_empty() {
+        Services::production()
+    } else {
+        Services::new(&config.service_prefix).context("the service prefix")?
+    };
+    let ports = Ports::open(&services).context("opening the iceoryx2 services")?;
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| anyhow::anyhow!("creating the WaitSet: {e:?}"))?;
+    let core = ControllerCore::new(engine, config.clone());
+    let _guard = waitset
+        .attach_notification(&ports.scans)
+        .map_err(|e| anyhow::anyhow!("attaching the scan subscriber: {e:?}"))?;
+    let mut daemon = Daemon::new(&ports, core, MonotonicClock, config.period_s);
+    tracing::info!(prefix = services.prefix(), period_s = config.period_s, "controller running");
+    let _ = sd_notify::notify(&[NotifyState::Ready, NotifyState::Status("running, waiting for scans")]);
+
+    let mut was_stopped = true;
+    let mut last_summary = Instant::now();
+    while !terminate.load(Ordering::Relaxed) {
+        match daemon.cycle(&waitset) {
+            Ok(Cycle::Waited) => continue,
+            Ok(Cycle::Ticked(result)) => {
+                let _ = sd_notify::notify(&[NotifyState::Watchdog]);
+                let stopped = daemon.core().is_stopped();
+                if stopped != was_stopped {
+                    if stopped {
+                        tracing::warn!(missing = ?result.missing, in_window = result.decision.missing_in_window, "too many missing scans: robot stopped");
+                    } else {
+                        tracing::info!("a full window of fresh scans: driving");
+                    }
+                    was_stopped = stopped;
+                }
+            }
+            Err(e) => bail!(e),
+        }
+        if last_summary.elapsed() >= Duration::from_secs(1) {
+            let line = daemon.summary();
+            let _ = sd_notify::notify(&[NotifyState::Status(&line)]);
+            tracing::debug!("{line}");
+            last_summary = Instant::now();
+        }
+    }
+    daemon.stop();
+    let _ = sd_notify::notify(&[NotifyState::Stopping, NotifyState::Status("stopped: published a stop")]);
+    tracing::info!("terminated: published a stop; {}", daemon.summary());
+    Ok(())
+}
+
+/// Locks the process's current and future pages in memory.
+fn lock_memory() -> Result<()> {
+    // SAFETY: mlockall takes flags only and touches no memory of ours.
+    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+    if rc != 0 {
+        let err = std::io::Error::last_os_error();
+        bail!("--lock-memory: mlockall failed: {err} (raise the memory-lock limit, e.g. LimitMEMLOCK=infinity)");
+    }
+    tracing::info!("memory locked");
+    Ok(())
+}
