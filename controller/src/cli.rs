@@ -156,7 +156,8 @@ fn run(args: Args) -> Result<()> {
     );
 
     if args.lock_memory {
-        lock_memory()?;
+        mmae_ipc::realtime::lock_memory().context("--lock-memory")?;
+        tracing::info!("memory locked");
     }
 
     let services = if config.service_prefix.is_empty() {
@@ -206,17 +207,5 @@ fn run(args: Args) -> Result<()> {
     daemon.stop();
     let _ = sd_notify::notify(&[NotifyState::Stopping, NotifyState::Status("stopped: published a stop")]);
     tracing::info!("terminated: published a stop; {}", daemon.summary());
-    Ok(())
-}
-
-/// Locks the process's current and future pages in memory.
-fn lock_memory() -> Result<()> {
-    // SAFETY: mlockall takes flags only and touches no memory of ours.
-    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
-    if rc != 0 {
-        let err = std::io::Error::last_os_error();
-        bail!("--lock-memory: mlockall failed: {err} (raise the memory-lock limit, e.g. LimitMEMLOCK=infinity)");
-    }
-    tracing::info!("memory locked");
     Ok(())
 }

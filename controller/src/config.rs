@@ -13,7 +13,9 @@ use serde::{Deserialize, Serialize};
 pub struct ControllerConfig {
     /// Control period in seconds (the network was trained at 10 Hz).
     pub period_s: f64,
-    /// A scan older than this at a tick counts as missing, in seconds.
+    /// A scan older than this at a tick counts as missing, in seconds. A scan's stamp is when
+    /// the LMS200 measured it; at 38400 baud its telegram takes 97 ms on the line, and a tick
+    /// may come up to one period after it arrived, so a fresh scan can be 200 ms old.
     pub stale_after_s: f64,
     /// A scan with more than this fraction of invalid beams (NaN, negative, out of range; a beam
     /// with no return is free space, not invalid) counts as missing (0..1).
@@ -39,7 +41,7 @@ impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
             period_s: 0.1,
-            stale_after_s: 0.15,
+            stale_after_s: 0.25,
             max_invalid_fraction: 0.2,
             dropout: DropoutConfig::default(),
             min_linear_mps: 0.0,
@@ -117,7 +119,8 @@ impl ControllerConfig {
             "# mmae-controller configuration; every key is optional.\n\
              # Control period, seconds (the network was trained at 10 Hz).\n\
              period_s = {}\n\
-             # A scan older than this at a tick counts as missing, seconds.\n\
+             # A scan older than this at a tick counts as missing, seconds (at 38400 baud a scan\n\
+             # spends 97 ms on the line, then waits up to one period for the tick).\n\
              stale_after_s = {}\n\
              # A scan with more than this fraction of invalid beams (NaN, negative, out of range;\n\
              # a beam with no return, +inf, is free space) counts as missing (0..1).\n\

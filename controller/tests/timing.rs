@@ -121,8 +121,8 @@ fn stale_stamps_and_garbage_scans_are_missing_frames() {
     let arrivals = script(9, |t, v| {
         let a = v.iter_mut().find(|a| a.scan.seq == t).unwrap();
         if t == 6 {
-            // Arrives on time but was taken 200 ms ago.
-            a.stamp_ns -= 200 * MS;
+            // Arrives on time but was taken 300 ms ago.
+            a.stamp_ns -= 300 * MS;
             a.scan.stamp_ns = a.stamp_ns;
         }
         if t == 8 {

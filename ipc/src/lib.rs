@@ -113,6 +113,7 @@ mod cmd_vel;
 mod error;
 pub mod flags;
 mod odom;
+pub mod realtime;
 mod scan;
 pub mod services;
 mod status;
