@@ -1,0 +1,156 @@
+//! The emulated robot's body in the simulated world: where it is, how it moved, what it hit.
+//!
+//! It drives the velocity the emulated firmware commands and never passes through a wall: a
+//! step whose footprint would touch an occupied cell is not taken, the base stalls against
+//! the obstacle with its bumpers pressed (as a P3-DX does), and the contact counts as one
+//! collision until the base is free again. Unlike a time-to-collision trial, the emulator keeps
+//! running after a collision, so a client can back away.
+
+use mmae_sim::geometry::Pose;
+use mmae_sim::grid::Grid;
+use mmae_sim::robot::{FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M, VelocityCommand, footprint_collides, integrate};
+
+/// Half the distance between the P3-DX's wheels (about 0.33 m), metres; only the wheel
+/// velocities the emulator reports use it.
+const HALF_TRACK_M: f64 = 0.165;
+
+/// The simulated base.
+#[derive(Debug, Clone)]
+pub struct SimulatedBase {
+    pose: Pose,
+    velocity: VelocityCommand,
+    in_contact: bool,
+    /// Number of separate contacts with obstacles so far.
+    collisions: u64,
+    /// Distance driven, metres.
+    distance_m: f64,
+    /// Emulator time of the first contact, seconds.
+    first_collision_s: Option<f64>,
+}
+
+impl SimulatedBase {
+    /// A base standing at `pose`.
+    pub fn new(pose: Pose) -> Self {
+        Self {
+            pose,
+            velocity: VelocityCommand::STOP,
+            in_contact: false,
+            collisions: 0,
+            distance_m: 0.0,
+            first_collision_s: None,
+        }
+    }
+
+    /// Drives `command` for `dt_s` seconds at emulator time `now_s`, in sub-steps of at most
+    /// 10 ms, stopping before the footprint would touch an obstacle.
+    pub fn step(&mut self, grid: &Grid, command: VelocityCommand, dt_s: f64, now_s: f64) {
+        let substeps = (dt_s / 0.01).ceil().max(1.0) as usize;
+        let h = dt_s / substeps as f64;
+        let mut blocked = false;
+        for _ in 0..substeps {
+            let next = integrate(&self.pose, command, h);
+            if footprint_collides(grid, &next, FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M) {
+                blocked = true;
+                break;
+            }
+            self.distance_m += (command.linear_mps * h).abs();
+            self.pose = next;
+        }
+        if blocked {
+            if !self.in_contact {
+                self.collisions += 1;
+                self.first_collision_s.get_or_insert(now_s);
+            }
+            self.in_contact = true;
+            self.velocity = VelocityCommand::STOP;
+        } else {
+            // Free to move again once a commanded step succeeds (backing away, turning off).
+            let moving = command.linear_mps != 0.0 || command.angular_rps != 0.0;
+            if moving {
+                self.in_contact = false;
+            }
+            self.velocity = command;
+        }
+    }
+
+    /// The pose in the world's frame.
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+
+    /// The velocity the base has (zero while stalled against an obstacle).
+    pub fn velocity(&self) -> VelocityCommand {
+        self.velocity
+    }
+
+    /// Left and right wheel velocities, m/s, of the base's velocity.
+    pub fn wheel_velocities_mps(&self) -> (f64, f64) {
+        let v = self.velocity.linear_mps;
+        let w = self.velocity.angular_rps * HALF_TRACK_M;
+        (v - w, v + w)
+    }
+
+    /// Whether the base is pressed against an obstacle now.
+    pub fn in_contact(&self) -> bool {
+        self.in_contact
+    }
+
+    /// Separate contacts so far.
+    pub fn collisions(&self) -> u64 {
+        self.collisions
+    }
+
+    /// Emulator time of the first contact.
+    pub fn first_collision_s(&self) -> Option<f64> {
+        self.first_collision_s
+    }
+
+    /// Distance driven, metres.
+    pub fn distance_m(&self) -> f64 {
+        self.distance_m
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mmae_sim::world::World;
+
+    #[test]
+    fn drives_and_stalls_at_a_wall_counting_one_collision() {
+        let world = World::builtin("short").unwrap();
+        let start = world.start_poses[0];
+        let mut base = SimulatedBase::new(start);
+        // Straight ahead at 0.5 m/s for a while: the corridor's end wall stops it.
+        let forward = VelocityCommand::new(0.5, 0.0);
+        for i in 0..100 {
+            base.step(&world.grid, forward, 0.1, i as f64 * 0.1);
+        }
+        let p = base.pose();
+        let moved = ((p.x - start.x).powi(2) + (p.y - start.y).powi(2)).sqrt();
+        assert!(moved > 0.5, "it drove {moved} m");
+        // Either the far wall or a side wall (if the start heading is not along the corridor).
+        if base.in_contact() {
+            assert_eq!(base.collisions(), 1);
+            assert!(base.first_collision_s().is_some());
+            assert_eq!(base.velocity(), VelocityCommand::STOP);
+            assert!(!footprint_collides(&world.grid, &base.pose(), FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M));
+            // Backing away frees it.
+            base.step(&world.grid, VelocityCommand::new(-0.2, 0.0), 0.5, 20.0);
+            assert!(!base.in_contact());
+            assert_eq!(base.collisions(), 1);
+        }
+        assert!((base.distance_m() - moved).abs() < 0.2);
+    }
+
+    #[test]
+    fn wheel_velocities_of_a_turn_on_the_spot() {
+        let mut base = SimulatedBase::new(Pose::new(0.0, 0.0, 0.0));
+        let grid = World::builtin("endless").unwrap().grid;
+        let start = World::builtin("endless").unwrap().start_poses[0];
+        base = SimulatedBase { pose: start, ..base };
+        base.step(&grid, VelocityCommand::new(0.0, 1.0), 0.1, 0.0);
+        let (l, r) = base.wheel_velocities_mps();
+        assert!((l + 0.165).abs() < 1e-9 && (r - 0.165).abs() < 1e-9);
+    }
+}

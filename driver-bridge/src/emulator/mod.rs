@@ -1,0 +1,572 @@
+//! The device emulators behind `mmae emulate`: one process that runs a simulated world in real
+//! time behind an emulated P3-DX (ARCOS on a pty and on TCP) and an emulated LMS200 (on a pty).
+//!
+//! The production daemons open the ptys as they open the robot's serial ports, so the bytes
+//! they exchange are the devices' own. Each loop iteration ([`Emulator::step`]) reads what the
+//! clients sent, lets the device models answer, drives the simulated base with the velocity
+//! the emulated firmware commands, and sends the laser's scans and the robot's SIPs when they
+//! are due. Time comes from the caller, so a test can step the emulator on a simulated clock.
+//!
+//! The emulator reports on its standard output, one JSON object a line ([`Report`]): where the
+//! devices are, a status every so often (pose, velocities, collisions, distance), and events
+//! (a collision, the commanded velocity changing, the ARCOS connection opening). It takes
+//! commands on its standard input, one a line ([`Control`]): fault switches per line, a status
+//! request, quit.
+
+pub mod base;
+pub mod faults;
+pub mod pty;
+pub mod runner;
+
+use std::io::{self, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+
+use mmae_sim::geometry::Pose;
+use mmae_sim::laser::{BEAMS, Laser, LaserConfig};
+use mmae_sim::robot::VelocityCommand;
+use mmae_sim::world::World;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::{Value, json};
+
+use crate::arcos::emulator::{BaseState, P3dxEmulator};
+use crate::arcos::model::RobotModel;
+use crate::lms200::emulator::Lms200Emulator;
+use base::SimulatedBase;
+use faults::{Fault, LineFaults};
+use pty::PtyPort;
+
+/// Parser of the P3-DX that TCP clients' bytes go to (the pty's is 0).
+const TCP_SOURCE: usize = 1;
+
+/// Battery voltage the emulated robot reports, volts (a charged P3-DX: 12-13 V).
+const BATTERY_V: f64 = 12.6;
+
+/// What to emulate and where.
+#[derive(Debug, Clone)]
+pub struct EmulatorConfig {
+    /// The world the robot drives in.
+    pub world: World,
+    /// Where the robot starts, in the world's frame.
+    pub start: Pose,
+    /// Standard deviation of the laser's range noise, metres.
+    pub noise_sigma_m: f64,
+    /// Seed of the laser noise and the line faults.
+    pub seed: u64,
+    /// Robot model whose conversion factors the emulated firmware uses.
+    pub model: RobotModel,
+    /// Symlink to make to the LMS200's pty; `None`: no laser.
+    pub lms_pty: Option<PathBuf>,
+    /// Symlink to make to the P3-DX's pty; `None`: no serial P3-DX.
+    pub arcos_pty: Option<PathBuf>,
+    /// Address to serve ARCOS on over TCP (MobileSim's is 127.0.0.1:8101); `None`: no TCP.
+    pub arcos_tcp: Option<SocketAddr>,
+}
+
+/// The serial line of one emulated device.
+#[derive(Debug)]
+struct Line {
+    port: PtyPort,
+    faults: LineFaults,
+}
+
+impl Line {
+    fn open(path: &Path, seed: u64) -> io::Result<Line> {
+        let port = PtyPort::open(Some(path))
+            .map_err(|e| io::Error::new(e.kind(), format!("opening the pty {}: {e}", path.display())))?;
+        Ok(Line { port, faults: LineFaults::new(seed) })
+    }
+}
+
+/// The ARCOS server over TCP: one client at a time, a new one replaces the old (the robot has
+/// one connection, as in MobileSim).
+#[derive(Debug)]
+struct TcpServer {
+    listener: TcpListener,
+    client: Option<TcpStream>,
+}
+
+/// The running emulator.
+#[derive(Debug)]
+pub struct Emulator {
+    world: World,
+    base: SimulatedBase,
+    laser: Laser,
+    rng: ChaCha8Rng,
+    lms: Option<(Line, Lms200Emulator)>,
+    p3dx: P3dxEmulator,
+    arcos_line: Option<Line>,
+    arcos_tcp: Option<TcpServer>,
+    /// Faults of the TCP connection (only hang-up and silence make sense there, but all apply).
+    tcp_faults: LineFaults,
+    last_step_s: f64,
+    last_commanded: (f64, f64),
+    was_open: bool,
+    was_streaming: bool,
+    counters: Counters,
+    ranges: [f32; BEAMS],
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+struct Counters {
+    scans_sent: u64,
+    sips_sent: u64,
+    lms_bytes_in: u64,
+    arcos_bytes_in: u64,
+    tcp_clients: u64,
+}
+
+/// One line of the emulator's output.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Report {
+    /// Where the devices are; printed once at start.
+    Ready(Value),
+    /// The state of the world and the devices.
+    Status(Value),
+    /// Something happened.
+    Event(Value),
+    /// The answer to a control command.
+    Reply(Value),
+}
+
+impl Report {
+    /// The report as one JSON line, with `mono_ns` (CLOCK_MONOTONIC, as the daemons stamp
+    /// their messages) so a test can line events up with its own clock.
+    pub fn to_json_line(&self, mono_ns: u64) -> String {
+        let (kind, value) = match self {
+            Report::Ready(v) => ("ready", v),
+            Report::Status(v) => ("status", v),
+            Report::Event(v) => ("event", v),
+            Report::Reply(v) => ("reply", v),
+        };
+        let mut object = match value {
+            Value::Object(map) => map.clone(),
+            other => {
+                let mut map = serde_json::Map::new();
+                map.insert("value".into(), other.clone());
+                map
+            }
+        };
+        object.insert("type".into(), kind.into());
+        object.insert("mono_ns".into(), mono_ns.into());
+        Value::Object(object).to_string()
+    }
+}
+
+/// A command on the emulator's control input.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Control {
+    /// `fault lms|arcos FAULT...`: a fault switch on one line.
+    Fault(Device, Fault),
+    /// `status`: report the status now.
+    Status,
+    /// `quit`: stop the emulator.
+    Quit,
+}
+
+/// Which emulated device.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Device {
+    /// The LMS200's line.
+    Lms,
+    /// The P3-DX's lines (pty and TCP).
+    Arcos,
+}
+
+impl Control {
+    /// Parses one control line.
+    pub fn parse(line: &str) -> Result<Control, String> {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        match words.first().copied() {
+            Some("fault") => {
+                let device = match words.get(1).copied() {
+                    Some("lms") => Device::Lms,
+                    Some("arcos") => Device::Arcos,
+                    Some(other) => return Err(format!("unknown device {other:?}: expected lms or arcos")),
+                    None => return Err("fault needs a device: lms or arcos".into()),
+                };
+                Ok(Control::Fault(device, Fault::parse(&words[2..])?))
+            }
+            Some("status") => Ok(Control::Status),
+            Some("quit") | Some("exit") => Ok(Control::Quit),
+            Some(other) => Err(format!("unknown command {other:?}: expected fault, status or quit")),
+            None => Err("empty command".into()),
+        }
+    }
+}
+
+impl Emulator {
+    /// Opens the endpoints and places the robot at the start.
+    pub fn new(config: EmulatorConfig) -> io::Result<Emulator> {
+        let lms = match &config.lms_pty {
+            Some(path) => Some((Line::open(path, config.seed ^ 0x1a5e)?, Lms200Emulator::new())),
+            None => None,
+        };
+        let arcos_line = match &config.arcos_pty {
+            Some(path) => Some(Line::open(path, config.seed ^ 0xa3c0)?),
+            None => None,
+        };
+        let arcos_tcp = match config.arcos_tcp {
+            Some(address) => {
+                let listener = TcpListener::bind(address)
+                    .map_err(|e| io::Error::new(e.kind(), format!("listening on {address}: {e}")))?;
+                listener.set_nonblocking(true)?;
+                Some(TcpServer { listener, client: None })
+            }
+            None => None,
+        };
+        let laser =
+            Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m.max(0.0), ..LaserConfig::default() });
+        Ok(Emulator {
+            base: SimulatedBase::new(config.start),
+            world: config.world,
+            laser,
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            lms,
+            p3dx: P3dxEmulator::new(config.model),
+            arcos_line,
+            arcos_tcp,
+            tcp_faults: LineFaults::new(config.seed ^ 0x7c9),
+            last_step_s: 0.0,
+            last_commanded: (0.0, 0.0),
+            was_open: false,
+            was_streaming: false,
+            counters: Counters::default(),
+            ranges: [0.0; BEAMS],
+        })
+    }
+
+    /// Where the devices are, for the `ready` report.
+    pub fn endpoints(&self) -> Value {
+        let path = |line: Option<&Line>| {
+            line.map(|l| {
+                json!({
+                    "path": l.port.path().map(|p| p.display().to_string()),
+                    "device": l.port.slave_path().map(|p| p.display().to_string()),
+                })
+            })
+        };
+        json!({
+            "world": self.world.name,
+            "lms_pty": path(self.lms.as_ref().map(|(line, _)| line)),
+            "arcos_pty": path(self.arcos_line.as_ref()),
+            "arcos_tcp": self.arcos_tcp.as_ref().and_then(|s| s.listener.local_addr().ok()).map(|a| a.to_string()),
+            "start": [self.base.pose().x, self.base.pose().y, self.base.pose().theta.to_degrees()],
+        })
+    }
+
+    /// The world the robot drives in.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The simulated base.
+    pub fn base(&self) -> &SimulatedBase {
+        &self.base
+    }
+
+    /// One iteration at emulator time `now_s` (seconds since start, never decreasing): serve
+    /// the lines, drive the base, send what is due. Events are appended to `reports`.
+    pub fn step(&mut self, now_s: f64, reports: &mut Vec<Report>) {
+        self.serve_arcos(now_s, reports);
+        let dt = (now_s - self.last_step_s).max(0.0);
+        self.last_step_s = now_s;
+        let (v, w) = self.p3dx.motion(now_s, dt);
+        let collisions_before = self.base.collisions();
+        self.base.step(&self.world.grid, VelocityCommand::new(v, w), dt, now_s);
+        if self.base.collisions() > collisions_before {
+            let p = self.base.pose();
+            reports.push(Report::Event(json!({
+                "event": "collision", "t_s": now_s, "collisions": self.base.collisions(),
+                "pose": [p.x, p.y, p.theta.to_degrees()], "distance_m": self.base.distance_m(),
+            })));
+        }
+        self.send_sips(now_s);
+        self.serve_lms(now_s, reports);
+        self.report_changes(now_s, reports);
+    }
+
+    fn serve_arcos(&mut self, now_s: f64, reports: &mut Vec<Report>) {
+        let mut buf = [0u8; 1024];
+        let mut replies = Vec::new();
+        if let Some(line) = &mut self.arcos_line {
+            loop {
+                let n = line.port.read(&mut buf).unwrap_or(0);
+                if n == 0 {
+                    break;
+                }
+                self.counters.arcos_bytes_in += n as u64;
+                let heard = line.faults.to_device(&buf[..n]);
+                self.p3dx.receive(heard, now_s, &mut replies);
+            }
+        }
+        if let Some(server) = &mut self.arcos_tcp {
+            if let Ok((stream, peer)) = server.listener.accept() {
+                let _ = stream.set_nonblocking(true);
+                let _ = stream.set_nodelay(true);
+                self.counters.tcp_clients += 1;
+                reports.push(Report::Event(json!({"event": "tcp_client", "t_s": now_s, "peer": peer.to_string()})));
+                server.client = Some(stream);
+            }
+            let mut lost = false;
+            if let Some(client) = &mut server.client {
+                loop {
+                    match client.read(&mut buf) {
+                        Ok(0) => {
+                            lost = true;
+                            break;
+                        }
+                        Ok(n) => {
+                            self.counters.arcos_bytes_in += n as u64;
+                            let heard = self.tcp_faults.to_device(&buf[..n]);
+                            // A parser of its own, so half-packets of the two clients never mix.
+                            self.p3dx.receive_from(TCP_SOURCE, heard, now_s, &mut replies);
+                        }
+                        Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
+                        Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+                        Err(_) => {
+                            lost = true;
+                            break;
+                        }
+                    }
+                }
+            }
+            if lost {
+                server.client = None;
+                reports.push(Report::Event(json!({"event": "tcp_client_gone", "t_s": now_s})));
+            }
+        }
+        self.send_arcos(&replies, now_s);
+    }
+
+    /// Sends bytes of the P3-DX to every connected client, through each line's faults.
+    fn send_arcos(&mut self, bytes: &[u8], now_s: f64) {
+        if let Some(line) = &mut self.arcos_line {
+            let out = line.faults.from_device(bytes, now_s);
+            if !out.is_empty() {
+                let _ = line.port.write(&out);
+            }
+        }
+        if let Some(TcpServer { client: Some(client), .. }) = &mut self.arcos_tcp {
+            let out = self.tcp_faults.from_device(bytes, now_s);
+            if !out.is_empty() && client.write_all(&out).is_err()
+                && let Some(server) = &mut self.arcos_tcp
+            {
+                server.client = None;
+            }
+        }
+    }
+
+    fn send_sips(&mut self, now_s: f64) {
+        // Fault injection (garbage) needs a chance to run even when nothing is due.
+        if !self.p3dx.sip_due(now_s) {
+            self.send_arcos(&[], now_s);
+            return;
+        }
+        let pose = self.base.pose();
+        let (left, right) = self.base.wheel_velocities_mps();
+        let contact = self.base.in_contact();
+        let state = BaseState {
+            x_m: pose.x,
+            y_m: pose.y,
+            theta_rad: pose.theta,
+            left_mps: left,
+            right_mps: right,
+            stall_left: contact,
+            stall_right: contact,
+            // Front or rear bumper, by the direction the robot was pushing.
+            bumpers_front: if contact && self.p3dx.commanded().0 >= 0.0 { 0x1f } else { 0 },
+            bumpers_rear: if contact && self.p3dx.commanded().0 < 0.0 { 0x1f } else { 0 },
+            battery_v: BATTERY_V,
+        };
+        let mut sip = Vec::with_capacity(64);
+        self.p3dx.send_sip(&state, now_s, &mut sip);
+        self.counters.sips_sent += 1;
+        self.send_arcos(&sip, now_s);
+    }
+
+    fn serve_lms(&mut self, now_s: f64, reports: &mut Vec<Report>) {
+        let Some((line, device)) = &mut self.lms else { return };
+        // A host at another rate than the scanner's is not understood and hears noise. The rate
+        // is the one in force when the bytes are on the line: a reply to a rate change still
+        // goes out at the old rate (the device model switches after its reply).
+        let matched = |line: &Line, device: &Lms200Emulator| line.port.host_baud() == Some(device.baud_rate());
+        let mut buf = [0u8; 1024];
+        let mut out = Vec::new();
+        loop {
+            let n = line.port.read(&mut buf).unwrap_or(0);
+            if n == 0 {
+                break;
+            }
+            self.counters.lms_bytes_in += n as u64;
+            let heard = line.faults.to_device(&buf[..n]);
+            // A device at another rate hears framing errors and does not answer.
+            if matched(line, device) {
+                device.receive(heard, now_s, &mut out);
+            }
+        }
+        if device.scan_due(now_s) {
+            let pose = self.base.pose();
+            self.laser.scan_noisy(&self.world.grid, &pose, &mut self.rng, &mut self.ranges);
+            // The simulator reads "no return" as its maximum range; the LMS200 has a code for it.
+            let max = self.laser.config().range_max_m as f32;
+            for r in &mut self.ranges {
+                if *r >= max {
+                    *r = f32::INFINITY;
+                }
+            }
+            if line.faults.dazzle {
+                self.ranges.fill(f32::NAN);
+            }
+            let mut scan = Vec::new();
+            device.send_scan(&self.ranges, now_s, &mut scan);
+            if !matched(line, device) {
+                // A scan at another rate than the host's arrives as noise of about its length.
+                for b in &mut scan {
+                    *b = self.rng.random();
+                }
+            }
+            out.extend(scan);
+            self.counters.scans_sent += 1;
+        }
+        let out = line.faults.from_device(&out, now_s);
+        if !out.is_empty() {
+            let _ = line.port.write(&out);
+        }
+        let streaming = device.is_streaming();
+        if streaming != self.was_streaming {
+            self.was_streaming = streaming;
+            reports.push(Report::Event(json!({
+                "event": if streaming { "lms_streaming" } else { "lms_idle" },
+                "t_s": now_s, "baud": device.baud_rate(),
+            })));
+        }
+    }
+
+    fn report_changes(&mut self, now_s: f64, reports: &mut Vec<Report>) {
+        let commanded = self.p3dx.commanded();
+        if commanded != self.last_commanded {
+            self.last_commanded = commanded;
+            reports.push(Report::Event(json!({
+                "event": "commanded", "t_s": now_s, "linear_mps": commanded.0, "angular_rps": commanded.1,
+                "stop": commanded == (0.0, 0.0),
+            })));
+        }
+        let open = self.p3dx.is_open();
+        if open != self.was_open {
+            self.was_open = open;
+            reports.push(Report::Event(json!({"event": if open { "arcos_open" } else { "arcos_closed" }, "t_s": now_s})));
+        }
+    }
+
+    /// Applies a control command at `now_s`; the reply to print.
+    pub fn control(&mut self, control: &Control, now_s: f64) -> Report {
+        match control {
+            Control::Status => Report::Status(self.status(now_s)),
+            Control::Quit => Report::Reply(json!({"ok": true, "command": "quit"})),
+            Control::Fault(device, fault) => match self.apply_fault(*device, *fault, now_s) {
+                Ok(()) => Report::Reply(json!({"ok": true, "command": format!("fault {} {fault}", device_name(*device))})),
+                Err(e) => Report::Reply(json!({"ok": false, "error": e})),
+            },
+        }
+    }
+
+    fn apply_fault(&mut self, device: Device, fault: Fault, now_s: f64) -> Result<(), String> {
+        let lines: Vec<&mut LineFaults> = match device {
+            Device::Lms => match &mut self.lms {
+                Some((line, _)) => vec![&mut line.faults],
+                None => return Err("no LMS200 is emulated (start with --lms-pty)".into()),
+            },
+            Device::Arcos => {
+                if self.arcos_line.is_none() && self.arcos_tcp.is_none() {
+                    return Err("no P3-DX is emulated (start with --arcos-pty or --arcos-tcp)".into());
+                }
+                let mut v = vec![&mut self.tcp_faults];
+                if let Some(line) = &mut self.arcos_line {
+                    v.push(&mut line.faults);
+                }
+                v
+            }
+        };
+        for faults in lines {
+            match fault {
+                Fault::Drop(p) => faults.drop_probability = p,
+                Fault::Corrupt(p) => faults.corrupt_probability = p,
+                Fault::Garbage(on) => faults.garbage = on,
+                Fault::Stall(s) => faults.stalled_until_s = now_s + s,
+                Fault::Silent(on) => faults.silent = on,
+                Fault::Dazzle(on) => faults.dazzle = on,
+                Fault::Clear => faults.clear(),
+                Fault::HangUp | Fault::PlugIn => {}
+            }
+        }
+        let plug = |port: &mut PtyPort, fault: Fault| -> Result<(), String> {
+            match fault {
+                Fault::HangUp => port.hang_up(),
+                Fault::PlugIn | Fault::Clear => port.plug_in().map_err(|e| format!("plugging the pty in: {e}"))?,
+                _ => {}
+            }
+            Ok(())
+        };
+        match device {
+            Device::Lms => {
+                if let Some((line, _)) = &mut self.lms {
+                    plug(&mut line.port, fault)?;
+                }
+            }
+            Device::Arcos => {
+                if let Some(line) = &mut self.arcos_line {
+                    plug(&mut line.port, fault)?;
+                }
+                if fault == Fault::HangUp
+                    && let Some(server) = &mut self.arcos_tcp
+                {
+                    server.client = None;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The state of the world and the devices at `now_s`.
+    pub fn status(&self, now_s: f64) -> Value {
+        let p = self.base.pose();
+        let v = self.base.velocity();
+        let lms = self.lms.as_ref().map(|(line, device)| {
+            json!({
+                "streaming": device.is_streaming(), "baud": device.baud_rate(), "host_baud": line.port.host_baud(),
+                "plugged_in": line.port.is_plugged_in(), "faults": line.faults.any(now_s),
+                "bytes_in": self.counters.lms_bytes_in, "scans_sent": self.counters.scans_sent,
+                "dropped": line.faults.dropped, "corrupted": line.faults.corrupted, "injected": line.faults.injected,
+            })
+        });
+        let arcos_faults = self.arcos_line.as_ref().map(|l| &l.faults).unwrap_or(&self.tcp_faults);
+        json!({
+            "t_s": now_s,
+            "pose": [p.x, p.y, p.theta.to_degrees()],
+            "velocity": [v.linear_mps, v.angular_rps],
+            "commanded": [self.p3dx.commanded().0, self.p3dx.commanded().1],
+            "collisions": self.base.collisions(),
+            "first_collision_s": self.base.first_collision_s(),
+            "in_contact": self.base.in_contact(),
+            "distance_m": self.base.distance_m(),
+            "arcos": {
+                "open": self.p3dx.is_open(), "motors_enabled": self.p3dx.motors_enabled(),
+                "plugged_in": self.arcos_line.as_ref().map(|l| l.port.is_plugged_in()),
+                "tcp_client": self.arcos_tcp.as_ref().map(|s| s.client.is_some()),
+                "bytes_in": self.counters.arcos_bytes_in, "sips_sent": self.counters.sips_sent,
+                "faults": arcos_faults.any(now_s), "dropped": arcos_faults.dropped,
+                "corrupted": arcos_faults.corrupted, "injected": arcos_faults.injected,
+            },
+            "lms": lms,
+        })
+    }
+}
+
+fn device_name(device: Device) -> &'static str {
+    match device {
+        Device::Lms => "lms",
+        Device::Arcos => "arcos",
+    }
+}

@@ -1,0 +1,117 @@
+//! Runs an [`Emulator`] in real time: the loop of `mmae emulate`.
+//!
+//! The loop wakes every millisecond (the devices' bytes are a few per millisecond at the
+//! fastest rate, and the base moves less than a millimetre in that time), reads control
+//! commands that a reader thread takes from standard input, steps the emulator on the monotonic
+//! clock and prints its reports as JSON lines.
+
+use std::io::{self, BufRead, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use mmae_ipc::clock::Clock;
+use serde_json::Value;
+
+use super::{Control, Emulator, Report};
+
+/// How long and how chatty the run is.
+#[derive(Debug, Clone, Copy)]
+pub struct RunOptions {
+    /// Seconds between status reports.
+    pub status_period_s: f64,
+    /// Stop after this many seconds; `None`: run until told to stop.
+    pub duration_s: Option<f64>,
+    /// Stop at the first collision.
+    pub stop_on_collision: bool,
+}
+
+/// Why the run ended, and the last status.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    /// `quit`, `signal`, `duration` or `collision`.
+    pub reason: &'static str,
+    /// The status at the end.
+    pub status: Value,
+}
+
+/// Runs until `stop` is raised, `quit` arrives on `control`, the duration passes or (if asked)
+/// the robot collides. Reports go to `out`, one JSON line each.
+pub fn run<C: Clock>(
+    emulator: &mut Emulator,
+    options: RunOptions,
+    clock: &C,
+    control: &mpsc::Receiver<String>,
+    stop: &AtomicBool,
+    out: &mut dyn Write,
+) -> io::Result<RunSummary> {
+    let start_ns = clock.now_ns();
+    let elapsed = |now_ns: u64| now_ns.saturating_sub(start_ns) as f64 * 1e-9;
+    writeln!(out, "{}", Report::Ready(emulator.endpoints()).to_json_line(start_ns))?;
+    out.flush()?;
+    let mut reports = Vec::new();
+    let mut next_status_s = 0.0;
+    let reason = loop {
+        let now_ns = clock.now_ns();
+        let now_s = elapsed(now_ns);
+        if stop.load(Ordering::Relaxed) {
+            break "signal";
+        }
+        let mut quit = false;
+        while let Ok(line) = control.try_recv() {
+            if line.trim().is_empty() {
+                continue;
+            }
+            let reply = match Control::parse(&line) {
+                Ok(command) => {
+                    quit |= command == Control::Quit;
+                    emulator.control(&command, now_s)
+                }
+                Err(e) => Report::Reply(serde_json::json!({"ok": false, "error": e, "line": line.trim()})),
+            };
+            writeln!(out, "{}", reply.to_json_line(now_ns))?;
+        }
+        if quit {
+            break "quit";
+        }
+        emulator.step(now_s, &mut reports);
+        let collided = reports.iter().any(|r| matches!(r, Report::Event(v) if v["event"] == "collision"));
+        for report in reports.drain(..) {
+            writeln!(out, "{}", report.to_json_line(now_ns))?;
+        }
+        if now_s >= next_status_s {
+            next_status_s = now_s + options.status_period_s.max(0.01);
+            writeln!(out, "{}", Report::Status(emulator.status(now_s)).to_json_line(now_ns))?;
+        }
+        out.flush()?;
+        if collided && options.stop_on_collision {
+            break "collision";
+        }
+        if options.duration_s.is_some_and(|d| now_s >= d) {
+            break "duration";
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    let now_ns = clock.now_ns();
+    let status = emulator.status(elapsed(now_ns));
+    let mut last = status.clone();
+    last["reason"] = reason.into();
+    writeln!(out, "{}", Report::Status(last).to_json_line(now_ns))?;
+    out.flush()?;
+    Ok(RunSummary { reason, status })
+}
+
+/// Reads standard input on a thread and hands each line over. When the input ends (started
+/// with `</dev/null`, or the parent closed it) the emulator simply runs on.
+pub fn control_from_stdin() -> io::Result<mpsc::Receiver<String>> {
+    let (tx, rx) = mpsc::channel();
+    std::thread::Builder::new().name("control-input".into()).spawn(move || {
+        for line in io::stdin().lock().lines() {
+            let Ok(line) = line else { break };
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    })?;
+    Ok(rx)
+}

@@ -1,0 +1,154 @@
+//! `mmae-motor-bridge`: drives a Pioneer P3-DX over ARCOS with the velocity commands of
+//! `mmae/cmd_vel`, and publishes its odometry on `mmae/odom`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use crate::arcos::RobotModel;
+use crate::motor_bridge::{Bridge, BridgeConfig, Ports};
+use mmae_ipc::Services;
+use mmae_ipc::clock::MonotonicClock;
+use sd_notify::NotifyState;
+
+/// Connects to a Pioneer P3-DX (ARCOS firmware) on a serial port, or to MobileSim/AMRISim or
+/// the mmae emulator over TCP, and drives it with the velocity commands published on
+/// `mmae/cmd_vel`; publishes odometry on `mmae/odom` and its health on `mmae/status`.
+///
+/// Safe by default: a command older than 250 ms (by its stamp or its arrival), a dead
+/// controller node or a stop command make it send zero velocity until fresh commands arrive;
+/// velocities and accelerations are limited (see --print-config). A lost serial port or TCP
+/// connection is reopened with backoff; a robot left open by an earlier session is closed and
+/// synchronised again.
+///
+/// Under systemd (Type=notify) it reports READY=1 once iceoryx2 is up, WATCHDOG=1 every cycle
+/// and STATUS= once a second. SIGTERM or SIGINT send VEL 0, RVEL 0, ENABLE 0 and CLOSE to the
+/// robot and exit 0.
+#[derive(Debug, Parser)]
+#[command(name = "mmae-motor-bridge", version)]
+struct Args {
+    /// Serial device of the robot (/dev/ttyS0), or host:port of MobileSim/AMRISim
+    /// (127.0.0.1:8101) or the emulator [default: from the config, /dev/ttyS0].
+    #[arg(long, value_name = "PATH|HOST:PORT")]
+    port: Option<String>,
+    /// Robot model, which sets the conversion factors [default: from the config, p3dx].
+    #[arg(long, value_name = "p3dx|p3dx-sh")]
+    model: Option<RobotModel>,
+    /// Serial line rate (ignored on TCP) [default: from the config, 9600].
+    #[arg(long)]
+    baud: Option<u32>,
+    /// TOML configuration [default: /etc/mmae/motor-bridge.toml if it exists].
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Prefix of the iceoryx2 service names (overrides the config file).
+    #[arg(long)]
+    service_prefix: Option<String>,
+    /// Print the default configuration with the meaning of every key, and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// Lock all memory (mlockall) at start, so the bridge's loop never waits for a page fault;
+    /// needs a memory-lock limit that allows it (LimitMEMLOCK=infinity).
+    #[arg(long)]
+    lock_memory: bool,
+}
+
+const DEFAULT_CONFIG: &str = "/etc/mmae/motor-bridge.toml";
+
+fn load_config(args: &Args) -> Result<BridgeConfig> {
+    let path = match &args.config {
+        Some(p) => Some(p.clone()),
+        None => Path::new(DEFAULT_CONFIG).exists().then(|| PathBuf::from(DEFAULT_CONFIG)),
+    };
+    let mut config = match &path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            BridgeConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))?
+        }
+        None => BridgeConfig::default(),
+    };
+    if let Some(port) = &args.port {
+        config.port = port.clone();
+    }
+    if let Some(model) = args.model {
+        config.model = model;
+    }
+    if let Some(baud) = args.baud {
+        config.baud = baud;
+    }
+    if let Some(prefix) = &args.service_prefix {
+        config.service_prefix = prefix.clone();
+    }
+    config.validate().context("the configuration with the command-line options")?;
+    Ok(config)
+}
+
+/// Runs the motor bridge with the process's command line; the exit code to return.
+pub fn main() -> std::process::ExitCode {
+    main_from(std::env::args_os())
+}
+
+/// Runs the motor bridge with the command line `args` (the first is the program name); `mmae
+/// demo` starts it this way in a process of its own.
+pub fn main_from<I, T>(args: I) -> std::process::ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let args = Args::parse_from(args);
+    let _ = tracing_subscriber::fmt()
+        .with_target(false)
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .try_init();
+    match run(args) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            let _ = sd_notify::notify(&[NotifyState::Status(&format!("failed: {e:#}"))]);
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    if args.print_config {
+        print!("{}", BridgeConfig::documented_defaults());
+        return Ok(());
+    }
+    let config = load_config(&args)?;
+    if args.lock_memory {
+        mmae_ipc::realtime::lock_memory().context("--lock-memory")?;
+        tracing::info!("memory locked");
+    }
+    // SIGTERM and SIGINT only raise a flag; the loop stops and closes the robot, then exits.
+    let terminate = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(signal, Arc::clone(&terminate)).context("installing the signal handler")?;
+    }
+    let services = if config.service_prefix.is_empty() {
+        Services::production()
+    } else {
+        Services::new(&config.service_prefix).context("the service prefix")?
+    };
+    let ports = Ports::open(&services).context("opening the iceoryx2 services")?;
+    let mut bridge = Bridge::new(config.clone(), &ports, MonotonicClock)?;
+    tracing::info!(
+        port = %config.port,
+        model = %config.model,
+        baud = config.baud,
+        prefix = services.prefix(),
+        "motor bridge running"
+    );
+    let _ = sd_notify::notify(&[NotifyState::Ready, NotifyState::Status("running, connecting to the robot")]);
+    if bridge.run(&terminate) {
+        tracing::info!("terminated: sent VEL 0, RVEL 0, ENABLE 0, CLOSE; {}", bridge.summary());
+    } else {
+        tracing::info!("terminated with no robot connection open; {}", bridge.summary());
+    }
+    Ok(())
+}

@@ -1,0 +1,518 @@
+//! The client side of an ARCOS connection as a state machine without I/O: bytes and the time
+//! go in, bytes to send and events come out, so the handshake is tested against the emulator
+//! in-process and on a simulated clock.
+//!
+//! The handshake follows ARIA's `ArRobot::asyncConnectHandler`: SYNC0, SYNC1, SYNC2, each sent
+//! after the robot echoed the one before (a missing or wrong answer starts over at SYNC0); the
+//! SYNC2 reply carries the robot's name, class and subclass. Then OPEN, and once the first SIP
+//! arrives CONFIG (optional) and ENABLE 1. A robot still open from an earlier session answers
+//! the syncs with SIPs (SYNC0 is a PULSE to it): it is sent CLOSE, again for every SIP, until
+//! the SIPs stop, and the handshake starts over.
+
+use crate::arcos::command::{self, Command, id};
+use crate::arcos::config_packet::{ConfigPacket, ConfigPacketError, TYPE_CONFIG};
+use crate::arcos::packet::{FrameError, Packet, PacketParser, ParserStats};
+use crate::arcos::sip::{self, SipError, StandardSip};
+
+use super::config::ConnectionConfig;
+
+/// The packet type a robot sends after a reset (ARIA drops the connection on it).
+const TYPE_RESET: u8 = 0xFF;
+/// Fewest nanoseconds between repeated CLOSEs to a robot left open.
+const CLOSE_REPEAT_NS: u64 = 100_000_000;
+/// Longest time spent closing a robot left open.
+const CLOSE_GIVE_UP_NS: u64 = 3_000_000_000;
+/// OPEN is sent this many times at most.
+const OPEN_ATTEMPTS: u32 = 3;
+
+/// What the robot said about itself in its SYNC2 reply.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RobotIdentity {
+    /// Robot name (`mmae-emulator`, `AMRISim`, or the name set in the robot's FLASH).
+    pub name: String,
+    /// Robot class, `Pioneer`.
+    pub class: String,
+    /// Subclass, `p3dx` or `p3dx-sh`.
+    pub subclass: String,
+}
+
+impl RobotIdentity {
+    /// Reads the NUL-terminated strings of a SYNC2 reply; missing ones are empty.
+    pub fn parse(data: &[u8]) -> Self {
+        let mut parts = data.split(|&b| b == 0).map(|s| String::from_utf8_lossy(s).into_owned());
+        RobotIdentity {
+            name: parts.next().unwrap_or_default(),
+            class: parts.next().unwrap_or_default(),
+            subclass: parts.next().unwrap_or_default(),
+        }
+    }
+
+    /// Whether the robot is a simulator or emulator rather than a real controller.
+    pub fn is_emulated(&self) -> bool {
+        let name = self.name.to_ascii_lowercase();
+        self.name == crate::arcos::emulator::EMULATOR_NAME || name.contains("mobilesim") || name.contains("amrisim")
+    }
+}
+
+/// Where the connection is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Not started, or failed; the caller reopens the link.
+    Idle,
+    /// Waiting for the echo of SYNC`step` (SYNC2: the identity).
+    Syncing {
+        /// Sync number sent last.
+        step: u8,
+    },
+    /// Closing a robot that was still open.
+    ClosingOld,
+    /// OPEN sent, waiting for the first SIP.
+    Opening,
+    /// SIPs flow; commands are obeyed.
+    Open,
+}
+
+/// Why a connection attempt or an open connection ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Failure {
+    /// The robot did not complete the handshake.
+    NoAnswer {
+        /// Sync attempts made.
+        attempts: u32,
+    },
+    /// A robot left open kept sending SIPs after CLOSE.
+    CouldNotClose,
+    /// No SIP came after OPEN.
+    NotOpened,
+    /// The SIPs stopped.
+    SipTimeout {
+        /// Time since the last SIP, ms.
+        silent_ms: u64,
+    },
+    /// The robot reset itself.
+    RobotReset,
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Failure::NoAnswer { attempts } => write!(f, "no answer to the sync handshake after {attempts} attempts"),
+            Failure::CouldNotClose => f.write_str("the robot kept sending SIPs after CLOSE"),
+            Failure::NotOpened => f.write_str("no SIP after OPEN"),
+            Failure::SipTimeout { silent_ms } => write!(f, "no SIP for {silent_ms} ms"),
+            Failure::RobotReset => f.write_str("the robot reset itself"),
+        }
+    }
+}
+
+/// Something the caller acts on or logs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// The robot was still open from an earlier session; CLOSE sent.
+    StillOpen,
+    /// The handshake is done: the SYNC2 reply.
+    Identified(RobotIdentity),
+    /// The first SIP after OPEN arrived.
+    Opened,
+    /// A standard SIP.
+    Sip(StandardSip),
+    /// The CONFIGpac.
+    Config(ConfigPacket),
+    /// The connection ended; the caller reopens the link.
+    Failed(Failure),
+    /// Bytes skipped by the parser.
+    Frame(FrameError),
+    /// A SIP that did not decode.
+    BadSip(SipError),
+    /// A CONFIGpac that did not decode.
+    BadConfig(ConfigPacketError),
+}
+
+#[derive(Debug, Clone)]
+struct State {
+    config: ConnectionConfig,
+    phase: Phase,
+    phase_since_ns: u64,
+    sent_ns: u64,
+    sync_attempts: u32,
+    open_attempts: u32,
+    last_sip_ns: u64,
+    last_close_ns: u64,
+    last_sip_moving: bool,
+}
+
+/// One ARCOS connection from the client side.
+#[derive(Debug, Clone)]
+pub struct Connection {
+    parser: PacketParser,
+    state: State,
+}
+
+fn ns(seconds: f64) -> u64 {
+    (seconds * 1e9) as u64
+}
+
+impl Connection {
+    /// An idle connection.
+    pub fn new(config: ConnectionConfig) -> Self {
+        Self {
+            parser: PacketParser::new(),
+            state: State {
+                config,
+                phase: Phase::Idle,
+                phase_since_ns: 0,
+                sent_ns: 0,
+                sync_attempts: 0,
+                open_attempts: 0,
+                last_sip_ns: 0,
+                last_close_ns: 0,
+                last_sip_moving: false,
+            },
+        }
+    }
+
+    /// Starts the handshake on a freshly opened link: sends SYNC0.
+    pub fn start(&mut self, now_ns: u64, out: &mut Vec<u8>) {
+        self.parser.clear();
+        let s = &mut self.state;
+        s.sync_attempts = 0;
+        s.last_sip_moving = false;
+        s.restart_sync(now_ns, out);
+    }
+
+    /// Handles bytes from the robot.
+    pub fn receive(&mut self, bytes: &[u8], now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
+        let s = &mut self.state;
+        self.parser.feed(bytes, |result| match result {
+            Ok(packet) => s.handle(packet, now_ns, out, events),
+            Err(e) => events.push(Event::Frame(e)),
+        });
+    }
+
+    /// Handles the passing of time: resends, timeouts.
+    pub fn poll(&mut self, now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
+        self.state.poll(now_ns, out, events);
+    }
+
+    /// Forgets the connection (the link is gone).
+    pub fn drop_link(&mut self) {
+        self.state.phase = Phase::Idle;
+    }
+
+    /// Appends VEL and RVEL, if the connection is open.
+    pub fn send_velocity(&self, vel_mmps: i16, rvel_dps: i16, out: &mut Vec<u8>) {
+        if self.is_open() {
+            command::encode_int(id::VEL, vel_mmps.into(), out);
+            command::encode_int(id::RVEL, rvel_dps.into(), out);
+        }
+    }
+
+    /// Appends PULSE, if the connection is open.
+    pub fn send_pulse(&self, out: &mut Vec<u8>) {
+        if self.is_open() {
+            command::encode_bare(id::PULSE, out);
+        }
+    }
+
+    /// Ends the session as ARIA does on exit: VEL 0, RVEL 0, ENABLE 0, CLOSE (the motion
+    /// commands only if open; CLOSE whenever the robot may be open, so none is left open).
+    pub fn close(&mut self, out: &mut Vec<u8>) {
+        let s = &mut self.state;
+        if s.phase == Phase::Open {
+            command::encode_int(id::VEL, 0, out);
+            command::encode_int(id::RVEL, 0, out);
+            command::encode_int(id::ENABLE, 0, out);
+        }
+        if matches!(s.phase, Phase::Open | Phase::Opening | Phase::ClosingOld) {
+            command::encode_bare(id::CLOSE, out);
+        }
+        s.phase = Phase::Idle;
+    }
+
+    /// The phase.
+    pub fn phase(&self) -> Phase {
+        self.state.phase
+    }
+
+    /// Whether SIPs flow and commands are obeyed.
+    pub fn is_open(&self) -> bool {
+        self.state.phase == Phase::Open
+    }
+
+    /// Whether the last SIP was of type 0x33 (robot moving).
+    pub fn robot_moving(&self) -> bool {
+        self.state.last_sip_moving
+    }
+
+    /// The parser's counters (over every connection made with this value).
+    pub fn parser_stats(&self) -> ParserStats {
+        self.parser.stats()
+    }
+}
+
+impl State {
+    fn set_phase(&mut self, phase: Phase, now_ns: u64) {
+        self.phase = phase;
+        self.phase_since_ns = now_ns;
+    }
+
+    fn send_sync(&mut self, step: u8, now_ns: u64, out: &mut Vec<u8>) {
+        command::encode_bare(step, out);
+        self.sent_ns = now_ns;
+        self.set_phase(Phase::Syncing { step }, now_ns);
+    }
+
+    fn restart_sync(&mut self, now_ns: u64, out: &mut Vec<u8>) {
+        self.sync_attempts += 1;
+        self.send_sync(id::SYNC0, now_ns, out);
+    }
+
+    fn fail(&mut self, failure: Failure, now_ns: u64, events: &mut Vec<Event>) {
+        self.set_phase(Phase::Idle, now_ns);
+        events.push(Event::Failed(failure));
+    }
+
+    fn close_old(&mut self, now_ns: u64, out: &mut Vec<u8>) {
+        command::encode_bare(id::CLOSE, out);
+        self.last_close_ns = now_ns;
+    }
+
+    fn handle(&mut self, packet: Packet<'_>, now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
+        let is_sip = sip::is_standard_sip(packet.id);
+        match self.phase {
+            Phase::Idle => {}
+            Phase::Syncing { step } => {
+                if is_sip {
+                    events.push(Event::StillOpen);
+                    self.close_old(now_ns, out);
+                    self.last_sip_ns = now_ns;
+                    self.set_phase(Phase::ClosingOld, now_ns);
+                } else if packet.id == step && step < id::SYNC2 {
+                    self.send_sync(step + 1, now_ns, out);
+                } else if packet.id == step {
+                    events.push(Event::Identified(RobotIdentity::parse(packet.data)));
+                    let _ = Command::Open.encode(out);
+                    self.open_attempts = 1;
+                    self.set_phase(Phase::Opening, now_ns);
+                } else {
+                    // Out of sequence (a late echo, a reset): start over, as ARIA does.
+                    self.restart_sync(now_ns, out);
+                }
+            }
+            Phase::ClosingOld => {
+                if is_sip {
+                    self.last_sip_ns = now_ns;
+                    if now_ns.saturating_sub(self.last_close_ns) >= CLOSE_REPEAT_NS {
+                        self.close_old(now_ns, out);
+                    }
+                }
+            }
+            Phase::Opening | Phase::Open => {
+                if packet.id == TYPE_RESET {
+                    self.fail(Failure::RobotReset, now_ns, events);
+                } else if is_sip {
+                    if self.phase == Phase::Opening {
+                        self.set_phase(Phase::Open, now_ns);
+                        events.push(Event::Opened);
+                        if self.config.request_config {
+                            let _ = Command::Config.encode(out);
+                        }
+                        if self.config.enable_motors {
+                            let _ = Command::Enable(true).encode(out);
+                        }
+                    }
+                    self.last_sip_ns = now_ns;
+                    match StandardSip::decode(packet) {
+                        Ok(s) => {
+                            self.last_sip_moving = s.moving;
+                            events.push(Event::Sip(s));
+                        }
+                        Err(e) => events.push(Event::BadSip(e)),
+                    }
+                } else if packet.id == TYPE_CONFIG {
+                    match ConfigPacket::decode(packet) {
+                        Ok(c) => events.push(Event::Config(c)),
+                        Err(e) => events.push(Event::BadConfig(e)),
+                    }
+                }
+            }
+        }
+    }
+
+    fn poll(&mut self, now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
+        let c = self.config;
+        match self.phase {
+            Phase::Idle => {}
+            Phase::Syncing { .. } => {
+                if now_ns.saturating_sub(self.sent_ns) > ns(c.sync_timeout_s) {
+                    if self.sync_attempts >= c.max_sync_attempts {
+                        let attempts = self.sync_attempts;
+                        self.fail(Failure::NoAnswer { attempts }, now_ns, events);
+                    } else {
+                        self.restart_sync(now_ns, out);
+                    }
+                }
+            }
+            Phase::ClosingOld => {
+                if now_ns.saturating_sub(self.last_sip_ns) > ns(c.close_settle_s) {
+                    self.sync_attempts = 0;
+                    self.restart_sync(now_ns, out);
+                } else if now_ns.saturating_sub(self.phase_since_ns) > CLOSE_GIVE_UP_NS {
+                    self.fail(Failure::CouldNotClose, now_ns, events);
+                }
+            }
+            Phase::Opening => {
+                if now_ns.saturating_sub(self.phase_since_ns) > ns(c.open_timeout_s) {
+                    if self.open_attempts >= OPEN_ATTEMPTS {
+                        self.fail(Failure::NotOpened, now_ns, events);
+                    } else {
+                        self.open_attempts += 1;
+                        let _ = Command::Open.encode(out);
+                        self.phase_since_ns = now_ns;
+                    }
+                }
+            }
+            Phase::Open => {
+                let silent = now_ns.saturating_sub(self.last_sip_ns);
+                if silent > ns(c.sip_timeout_s) {
+                    self.fail(Failure::SipTimeout { silent_ms: silent / 1_000_000 }, now_ns, events);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arcos::emulator::{BaseState, P3dxEmulator, SessionState};
+    use crate::arcos::model::RobotModel;
+
+    const MS: u64 = 1_000_000;
+
+    /// Runs the connection against an in-process emulator in 10 ms steps of simulated time.
+    struct Bench {
+        conn: Connection,
+        emu: P3dxEmulator,
+        now_ns: u64,
+        events: Vec<Event>,
+        to_robot: Vec<u8>,
+    }
+
+    impl Bench {
+        fn new(emu: P3dxEmulator) -> Self {
+            Self::at(emu, 1_000 * MS)
+        }
+
+        fn at(emu: P3dxEmulator, now_ns: u64) -> Self {
+            let mut b = Bench {
+                conn: Connection::new(ConnectionConfig::default()),
+                emu,
+                now_ns,
+                events: Vec::new(),
+                to_robot: Vec::new(),
+            };
+            b.conn.start(b.now_ns, &mut b.to_robot);
+            b
+        }
+
+        fn step(&mut self) {
+            let t = self.now_ns as f64 * 1e-9;
+            let mut to_client = Vec::new();
+            self.emu.receive(&std::mem::take(&mut self.to_robot), t, &mut to_client);
+            self.emu.motion(t, 0.01);
+            if self.emu.sip_due(t) {
+                self.emu.send_sip(&BaseState::default(), t, &mut to_client);
+            }
+            self.conn.receive(&to_client, self.now_ns, &mut self.to_robot, &mut self.events);
+            self.conn.poll(self.now_ns, &mut self.to_robot, &mut self.events);
+            self.now_ns += 10 * MS;
+        }
+
+        fn run_until_open(&mut self, max_steps: usize) -> usize {
+            for i in 0..max_steps {
+                if self.conn.is_open() && self.emu.motors_enabled() {
+                    return i;
+                }
+                self.step();
+            }
+            panic!("not open after {max_steps} steps: {:?}, {:?}", self.conn.phase(), self.events);
+        }
+    }
+
+    #[test]
+    fn handshake_against_the_emulator() {
+        let mut b = Bench::new(P3dxEmulator::new(RobotModel::P3dxSh));
+        let steps = b.run_until_open(100);
+        assert!(steps < 20, "{steps}");
+        let identity = b.events.iter().find_map(|e| if let Event::Identified(i) = e { Some(i.clone()) } else { None });
+        let identity = identity.unwrap();
+        assert_eq!((identity.class.as_str(), identity.subclass.as_str()), ("Pioneer", "p3dx-sh"));
+        assert!(identity.is_emulated());
+        assert!(b.events.contains(&Event::Opened));
+        for _ in 0..30 {
+            b.step();
+        }
+        assert!(b.events.iter().any(|e| matches!(e, Event::Config(c) if c.subclass == "p3dx-sh")));
+        assert!(b.events.iter().filter(|e| matches!(e, Event::Sip(_))).count() >= 3);
+        b.conn.send_velocity(250, -10, &mut b.to_robot);
+        b.step();
+        assert!((b.emu.commanded().0 - 0.25).abs() < 1e-12);
+        b.conn.close(&mut b.to_robot);
+        b.step();
+        assert_eq!(b.emu.session(), SessionState::Closed);
+        assert!(!b.emu.motors_enabled());
+    }
+
+    #[test]
+    fn a_robot_left_open_is_closed_and_resynced() {
+        let mut b = Bench::new(P3dxEmulator::new(RobotModel::P3dx));
+        b.run_until_open(100);
+        // The client goes away without CLOSE; a new one starts on the same robot 1.5 s later.
+        let later = b.now_ns + 1_500 * MS;
+        let mut emu = b.emu.clone();
+        emu.motion(later as f64 * 1e-9 - 0.5, 1.0);
+        assert!(emu.is_open());
+        let mut b = Bench::at(emu, later);
+        b.run_until_open(300);
+        assert_eq!(b.events.first(), Some(&Event::StillOpen));
+        assert_eq!(b.emu.stats().closes, 1);
+        assert_eq!(b.emu.stats().opens, 2);
+    }
+
+    #[test]
+    fn silence_fails_the_handshake_and_an_open_link() {
+        let mut conn = Connection::new(ConnectionConfig::default());
+        let (mut out, mut events) = (Vec::new(), Vec::new());
+        conn.start(0, &mut out);
+        assert_eq!(out, [0xFA, 0xFB, 0x03, 0x00, 0x00, 0x00]);
+        let mut t = 0;
+        while conn.phase() != Phase::Idle {
+            t += 10 * MS;
+            conn.poll(t, &mut out, &mut events);
+        }
+        assert_eq!(events, vec![Event::Failed(Failure::NoAnswer { attempts: 8 })]);
+        assert!(t > 8 * 500 * MS && t < 8 * 520 * MS, "{t}");
+
+        let mut b = Bench::new(P3dxEmulator::new(RobotModel::P3dx));
+        b.run_until_open(100);
+        b.events.clear();
+        let t0 = b.now_ns;
+        while b.conn.is_open() {
+            // The robot stops answering: nothing is passed to the emulator or back.
+            b.now_ns += 10 * MS;
+            b.conn.poll(b.now_ns, &mut b.to_robot, &mut b.events);
+        }
+        assert!(matches!(b.events[..], [Event::Failed(Failure::SipTimeout { .. })]));
+        assert!(b.now_ns - t0 <= 1_100 * MS);
+    }
+
+    #[test]
+    fn identity_tolerates_missing_strings() {
+        assert_eq!(RobotIdentity::parse(b"AMRISim\0Pioneer\0p3dx\0").subclass, "p3dx");
+        assert!(RobotIdentity::parse(b"AMRISim\0Pioneer\0p3dx\0").is_emulated());
+        let partial = RobotIdentity::parse(b"robot");
+        assert_eq!((partial.name.as_str(), partial.class.as_str()), ("robot", ""));
+        assert!(!partial.is_emulated());
+    }
+}

@@ -1,0 +1,595 @@
+//! The daemon's loop: the link to the robot, iceoryx2 in and out, status, shutdown.
+//!
+//! One thread. Each pass reads the link (waiting at most [`LINK_READ_TIMEOUT`]), feeds the bytes
+//! to the [`Connection`], drains the command queue without waiting, decides with the
+//! [`CommandWatchdog`], and sends: at once when a command arrives or the decision changes, else
+//! once per output cycle. So a stale command is noticed within one pass (10 ms) of going stale.
+//! Losing the link (unplugged adapter, closed pty, closed socket), a failed handshake and
+//! silent SIPs all end in the same place: the link is closed and reopened with backoff, the
+//! status says Degraded, and odometry starts a new frame.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use iceoryx2::config::Config as IoxConfig;
+use iceoryx2::identifiers::UniqueNodeId;
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::{CallbackProgression, Node, NodeBuilder, NodeName, NodeState, SignalHandlingMode, ipc};
+use mmae_ipc::clock::Clock;
+use mmae_ipc::{
+    ControlMode, LifecycleState, NodeStatus, Odometry, Publisher, Services, Subscriber, VelocityCommand, cmd_flags,
+    node_names, open_cmd_vel, open_cmd_vel_executed, open_odom, open_status, status_flags,
+};
+use sd_notify::NotifyState;
+
+use crate::arcos::{ConversionFactors, OdometryIntegrator};
+use crate::backoff::Backoff;
+use crate::link::{Endpoint, Link};
+
+use super::config::{BridgeConfig, ConfigError};
+use super::connection::{Connection, Event, RobotIdentity};
+use super::limits::VelocityLimiter;
+use super::odom::{OdomContext, odometry_from_sip};
+use super::output::{Output, OutputPolicy, to_arcos_units};
+use super::watchdog::{CommandWatchdog, Decision};
+
+/// Longest wait for bytes from the robot in one pass of the loop.
+pub const LINK_READ_TIMEOUT: Duration = Duration::from_millis(10);
+/// A stop is repeated for this long before the bridge falls back to PULSEs.
+const HOLD_ZERO_NS: u64 = 1_000_000_000;
+/// Status reports go out this often.
+const STATUS_PERIOD_NS: u64 = 1_000_000_000;
+
+/// Errors setting up the daemon.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    /// The iceoryx2 node could not be created.
+    #[error("cannot create the iceoryx2 node: {0}")]
+    Node(String),
+    /// A service could not be opened.
+    #[error(transparent)]
+    Open(#[from] mmae_ipc::OpenError),
+    /// A port could not be created.
+    #[error("{0}")]
+    Port(String),
+    /// The configuration is unusable.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+/// The daemon's iceoryx2 ports.
+pub struct Ports {
+    /// Keeps the node alive; other processes see it in `Node::list`.
+    pub node: Node<ipc::Service>,
+    /// Commands in.
+    pub commands: Subscriber<VelocityCommand>,
+    /// Odometry out.
+    pub odometry: Publisher<Odometry>,
+    /// What was sent to the robot each time (mmae/cmd_vel_executed), for recorders.
+    pub executed: Publisher<VelocityCommand>,
+    /// Status out.
+    pub status: Publisher<NodeStatus>,
+}
+
+impl Ports {
+    /// Opens every service under `services`, with iceoryx2's signal handling off (the daemon
+    /// handles SIGTERM itself, so it can stop and close the robot first).
+    pub fn open(services: &Services) -> Result<Self, DaemonError> {
+        let node = NodeBuilder::new()
+            .name(&NodeName::new(node_names::MOTOR_BRIDGE).map_err(|e| DaemonError::Node(format!("{e:?}")))?)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| DaemonError::Node(format!("{e:?}")))?;
+        let commands = open_cmd_vel(&node, services)?.subscriber().map_err(|e| DaemonError::Port(e.to_string()))?;
+        let odometry = open_odom(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;
+        let status = open_status(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;
+        let executed =
+            open_cmd_vel_executed(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;
+        Ok(Self { node, commands, odometry, executed, status })
+    }
+}
+
+/// Counters reported in the status.
+#[derive(Debug, Clone, Copy, Default)]
+struct Counters {
+    cycles: u64,
+    missed_deadlines: u64,
+    faults: u64,
+    reconnects: u64,
+    messages_in: u64,
+    messages_out: u64,
+    odom_seq: u64,
+    links_opened: u64,
+}
+
+/// The running bridge.
+pub struct Bridge<'p, C: Clock> {
+    config: BridgeConfig,
+    endpoint: Endpoint,
+    factors: ConversionFactors,
+    ports: &'p Ports,
+    clock: C,
+    link: Option<Link>,
+    conn: Connection,
+    backoff: Backoff,
+    watchdog: CommandWatchdog,
+    limiter: VelocityLimiter,
+    policy: OutputPolicy,
+    integrator: OdometryIntegrator,
+    identity: Option<RobotIdentity>,
+    ever_open: bool,
+    /// Controller nodes alive at the last node check.
+    known_controllers: Vec<UniqueNodeId>,
+    status: NodeStatus,
+    counters: Counters,
+    decision: Decision,
+    out: Vec<u8>,
+    events: Vec<Event>,
+    read_buf: [u8; 512],
+    period_ns: u64,
+    next_cycle_ns: u64,
+    last_output_ns: u64,
+    last_status_ns: u64,
+    last_node_check_ns: u64,
+    last_fault_log_ns: u64,
+    /// Mode of the newest command, carried into the executed commands.
+    last_mode: u8,
+    executed_seq: u64,
+}
+
+fn ns(seconds: f64) -> u64 {
+    (seconds * 1e9) as u64
+}
+
+impl<'p, C: Clock> Bridge<'p, C> {
+    /// A bridge that will open `config.port`; nothing is opened until [`step`](Self::step).
+    pub fn new(config: BridgeConfig, ports: &'p Ports, clock: C) -> Result<Self, DaemonError> {
+        config.validate()?;
+        let endpoint = config.endpoint()?;
+        let now = clock.now_ns();
+        let c = config.connection;
+        let factors = config.model.factors();
+        Ok(Self {
+            endpoint,
+            factors,
+            ports,
+            link: None,
+            conn: Connection::new(c),
+            backoff: Backoff::new(
+                Duration::from_secs_f64(c.reconnect_initial_s),
+                Duration::from_secs_f64(c.reconnect_max_s),
+            ),
+            watchdog: CommandWatchdog::new(ns(config.watchdog.command_timeout_s)),
+            limiter: VelocityLimiter::new(config.limits),
+            policy: OutputPolicy::new(ns(c.pulse_period_s), HOLD_ZERO_NS),
+            integrator: OdometryIntegrator::new(factors),
+            identity: None,
+            ever_open: false,
+            known_controllers: Vec::new(),
+            status: NodeStatus::new(node_names::MOTOR_BRIDGE, std::process::id(), now),
+            counters: Counters::default(),
+            decision: Decision::Stop(super::watchdog::StopReason::NoCommand),
+            out: Vec::with_capacity(256),
+            events: Vec::with_capacity(16),
+            read_buf: [0; 512],
+            period_ns: ns(config.period_s),
+            next_cycle_ns: now,
+            last_output_ns: now,
+            last_status_ns: 0,
+            last_node_check_ns: now,
+            last_fault_log_ns: 0,
+            last_mode: ControlMode::External as u8,
+            executed_seq: 0,
+            clock,
+            config,
+        })
+    }
+
+    /// Runs until `terminate` is set, then stops and closes the robot; returns
+    /// [`shutdown`](Self::shutdown)'s answer.
+    pub fn run(&mut self, terminate: &AtomicBool) -> bool {
+        self.publish_status(self.clock.now_ns(), Some(LifecycleState::Starting));
+        while !terminate.load(Ordering::Relaxed) {
+            self.step();
+        }
+        self.shutdown()
+    }
+
+    /// One pass of the loop.
+    pub fn step(&mut self) {
+        let now = self.clock.now_ns();
+        if self.link.is_none() {
+            self.try_open(now);
+        }
+        let read = match &mut self.link {
+            Some(link) => link.read(&mut self.read_buf).map_err(|e| format!("lost {}: {e}", link.describe())),
+            None => {
+                std::thread::sleep(self.backoff.remaining(now).clamp(Duration::from_millis(1), LINK_READ_TIMEOUT));
+                Ok(0)
+            }
+        };
+        let received = read.unwrap_or_else(|why| {
+            self.lose_link(&why);
+            0
+        });
+        let now = self.clock.now_ns();
+        if received > 0 {
+            self.conn.receive(&self.read_buf[..received], now, &mut self.out, &mut self.events);
+        }
+        self.conn.poll(now, &mut self.out, &mut self.events);
+        self.handle_events(now);
+        let new_command = self.drain_commands(now);
+        self.check_controller(now);
+        self.drive(now, new_command);
+        self.flush();
+        if now.saturating_sub(self.last_status_ns) >= STATUS_PERIOD_NS {
+            self.publish_status(now, None);
+        }
+    }
+
+    /// Stops the robot and closes the connection (VEL 0, RVEL 0, ENABLE 0, CLOSE), and reports
+    /// Stopped. Returns whether the robot was open and the packets were written.
+    pub fn shutdown(&mut self) -> bool {
+        let was_open = self.conn.is_open();
+        self.out.clear();
+        self.conn.close(&mut self.out);
+        let mut delivered = false;
+        if let Some(link) = &mut self.link
+            && !self.out.is_empty()
+        {
+            delivered = link.write_all(&self.out).is_ok();
+        }
+        self.out.clear();
+        self.link = None;
+        let now = self.clock.now_ns();
+        self.publish_status(now, Some(LifecycleState::Stopped));
+        let _ = sd_notify::notify(&[NotifyState::Stopping, NotifyState::Status("stopped")]);
+        was_open && delivered
+    }
+
+    /// Whether the robot connection is open.
+    pub fn is_connected(&self) -> bool {
+        self.conn.is_open()
+    }
+
+    /// A one-line summary for logs and systemd's STATUS=.
+    pub fn summary(&self) -> String {
+        let s = self.conn.parser_stats();
+        let state = if self.conn.is_open() { "open" } else { "connecting" };
+        let decision = match self.decision {
+            Decision::Drive { linear_mps, angular_rps } => {
+                format!("driving {linear_mps:.2} m/s {angular_rps:.2} rad/s")
+            }
+            Decision::Stop(reason) => format!("stopped ({})", reason.describe()),
+        };
+        format!(
+            "{} {state}, {decision}; {} reconnects, {} faults, {} bytes dropped, {} packets in",
+            self.endpoint, self.counters.reconnects, self.counters.faults, s.dropped_bytes, s.packets
+        )
+    }
+
+    fn try_open(&mut self, now: u64) {
+        if !self.backoff.ready(now) {
+            return;
+        }
+        match Link::open(&self.endpoint, self.config.baud, LINK_READ_TIMEOUT) {
+            Ok(mut link) => {
+                let _ = link.clear_input();
+                tracing::info!(link = %link.describe(), "link open, syncing with the robot");
+                self.counters.links_opened += 1;
+                if self.counters.links_opened > 1 {
+                    self.counters.reconnects += 1;
+                }
+                self.link = Some(link);
+                self.conn.start(now, &mut self.out);
+            }
+            Err(e) => {
+                self.backoff.failed(now);
+                let message = format!("cannot open {}: {e}", self.endpoint);
+                // The backoff bounds this to one line per attempt, at most every few seconds.
+                tracing::warn!("{message}; retrying in {:?}", self.backoff.remaining(now));
+                self.status.set_last_error(&message);
+            }
+        }
+    }
+
+    fn lose_link(&mut self, why: &str) {
+        tracing::warn!("{why}; the robot is stopped by its firmware watchdog, reconnecting");
+        self.status.set_last_error(why);
+        self.counters.faults += 1;
+        self.link = None;
+        self.conn.drop_link();
+        self.out.clear();
+        self.backoff.failed(self.clock.now_ns());
+        self.integrator.reset();
+        self.limiter.reset();
+        self.policy.reset();
+    }
+
+    fn log_fault(&mut self, now: u64, message: std::fmt::Arguments<'_>) {
+        self.counters.faults += 1;
+        if now.saturating_sub(self.last_fault_log_ns) >= 1_000_000_000 {
+            tracing::warn!("{message}");
+            self.last_fault_log_ns = now;
+        } else {
+            tracing::debug!("{message}");
+        }
+    }
+
+    fn handle_events(&mut self, now: u64) {
+        let mut events = std::mem::take(&mut self.events);
+        for event in events.drain(..) {
+            match event {
+                Event::Sip(sip) => {
+                    self.counters.messages_in += 1;
+                    self.counters.odom_seq += 1;
+                    let ctx = OdomContext {
+                        stamp_ns: now,
+                        seq: self.counters.odom_seq,
+                        watchdog_stopped: self.decision.watchdog_stopped(),
+                        emulated: self.identity.as_ref().is_some_and(RobotIdentity::is_emulated),
+                        low_battery_v: self.config.low_battery_v,
+                    };
+                    let msg = odometry_from_sip(&sip, &mut self.integrator, &self.factors, &ctx);
+                    match self.ports.odometry.send(&msg) {
+                        Ok(_) => self.counters.messages_out += 1,
+                        Err(e) => self.log_fault(now, format_args!("publishing odometry: {e}")),
+                    }
+                }
+                Event::StillOpen => {
+                    tracing::warn!("the robot is still open from an earlier session: closing it and syncing again");
+                }
+                Event::Identified(identity) => {
+                    tracing::info!(
+                        name = %identity.name,
+                        class = %identity.class,
+                        subclass = %identity.subclass,
+                        emulated = identity.is_emulated(),
+                        "robot answered the handshake, opening"
+                    );
+                    if !identity.subclass.eq_ignore_ascii_case(self.config.model.name()) {
+                        tracing::warn!(
+                            "the robot says it is a {:?}, the bridge is configured for {}: positions may be scaled wrongly",
+                            identity.subclass,
+                            self.config.model
+                        );
+                    }
+                    self.identity = Some(identity);
+                }
+                Event::Opened => {
+                    tracing::info!("robot open: SIPs flowing");
+                    self.ever_open = true;
+                    self.backoff.succeeded();
+                    self.integrator.reset();
+                    self.limiter.reset();
+                    self.policy.reset();
+                    self.status.set_last_error("");
+                    self.publish_status(now, None);
+                }
+                Event::Config(c) => tracing::info!(
+                    subclass = %c.subclass,
+                    serial = %c.serial,
+                    watchdog_ms = c.watchdog_ms,
+                    trans_vel_max = c.trans_vel_max,
+                    rot_vel_max = c.rot_vel_max,
+                    "robot configuration"
+                ),
+                Event::Failed(failure) => {
+                    let text = format!("connection to {} failed: {failure}", self.endpoint);
+                    self.lose_link(&text);
+                }
+                Event::Frame(e) => self.log_fault(now, format_args!("{e}")),
+                Event::BadSip(e) => self.log_fault(now, format_args!("{e}")),
+                Event::BadConfig(e) => self.log_fault(now, format_args!("{e}")),
+            }
+        }
+        self.events = events;
+    }
+
+    fn drain_commands(&mut self, now: u64) -> bool {
+        let _ = self.ports.commands.take_events();
+        let mut any = false;
+        loop {
+            match self.ports.commands.receive() {
+                Ok(Some(sample)) => {
+                    self.watchdog.on_command(&sample, now);
+                    self.last_mode = sample.mode;
+                    self.counters.messages_in += 1;
+                    any = true;
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    self.log_fault(now, format_args!("receiving commands: {e}"));
+                    break;
+                }
+            }
+        }
+        any
+    }
+
+    fn check_controller(&mut self, now: u64) {
+        if now.saturating_sub(self.last_node_check_ns) < ns(self.config.watchdog.node_check_period_s) {
+            return;
+        }
+        self.last_node_check_ns = now;
+        let name = self.config.watchdog.controller_node.as_str();
+        let named =
+            |details: &Option<iceoryx2::node::NodeDetails>| details.as_ref().is_some_and(|d| d.name().as_str() == name);
+        let mut alive = Vec::new();
+        let mut dead = Vec::new();
+        let listed = Node::<ipc::Service>::list(IoxConfig::global_config(), |state| {
+            match state {
+                NodeState::Alive(view) if named(view.details()) => alive.push(*view.id()),
+                NodeState::Dead(view) if named(view.details()) => dead.push(view),
+                _ => {}
+            }
+            CallbackProgression::Continue
+        });
+        if let Err(e) = listed {
+            tracing::debug!("listing iceoryx2 nodes: {e:?}");
+            return;
+        }
+        // A node seen alive that is now neither alive nor dead was cleaned up by someone else
+        // (iceoryx2 removes dead nodes whenever a process creates a node): it died or exited.
+        let vanished =
+            self.known_controllers.iter().any(|id| !alive.contains(id) && !dead.iter().any(|d| d.id() == id));
+        if vanished && dead.is_empty() {
+            tracing::warn!("the controller's node {name:?} is gone: stopping the robot until a newer command arrives");
+            self.watchdog.controller_dead(now);
+        }
+        for view in dead {
+            tracing::warn!("the controller's node {name:?} is dead: stopping the robot, cleaning up its resources");
+            self.watchdog.controller_dead(now);
+            if let Err(e) = view.try_remove_stale_resources() {
+                tracing::debug!("cleaning up the dead controller: {e:?}");
+            }
+        }
+        self.known_controllers = alive;
+    }
+
+    /// Publishes what was just sent to the robot, flagged with why it differs from the command.
+    fn publish_executed(&mut self, now: u64, decision: Decision, clamped: bool, linear_mps: f32, angular_rps: f32) {
+        self.executed_seq += 1;
+        let mode = ControlMode::try_from(self.last_mode).unwrap_or(ControlMode::External);
+        let mut msg = VelocityCommand::new(now, self.executed_seq, linear_mps, angular_rps, mode);
+        msg.input_stamp_ns = self.watchdog.last_arrival_ns().unwrap_or(0);
+        if let Decision::Stop(reason) = decision {
+            msg.flags |= if reason.is_watchdog() { cmd_flags::STOPPED_NO_DATA } else { cmd_flags::STOP };
+        }
+        if clamped {
+            msg.flags |= cmd_flags::CLAMPED;
+        }
+        if let Err(e) = self.ports.executed.send(&msg) {
+            self.log_fault(now, format_args!("publishing the executed command: {e}"));
+        }
+    }
+
+    fn drive(&mut self, now: u64, new_command: bool) {
+        let decision = self.watchdog.decide(now);
+        let changed = !same_kind(&decision, &self.decision);
+        if changed {
+            match decision {
+                Decision::Drive { .. } => tracing::info!("fresh commands: driving"),
+                Decision::Stop(reason) if reason.is_watchdog() => {
+                    tracing::warn!("watchdog: stopping the robot: {}", reason.describe())
+                }
+                Decision::Stop(reason) => tracing::info!("stopping the robot: {}", reason.describe()),
+            }
+        }
+        self.decision = decision;
+        let due = now >= self.next_cycle_ns;
+        if due {
+            self.counters.cycles += 1;
+            self.next_cycle_ns += self.period_ns;
+            while self.next_cycle_ns <= now {
+                self.next_cycle_ns += self.period_ns;
+                self.counters.missed_deadlines += 1;
+            }
+            let _ = sd_notify::notify(&[NotifyState::Watchdog]);
+        }
+        if !(due || changed || new_command) {
+            return;
+        }
+        if new_command {
+            // Send with the commands when they come; the cycle covers the gaps.
+            self.next_cycle_ns = now + self.period_ns;
+        }
+        if !self.conn.is_open() {
+            self.limiter.reset();
+            self.last_output_ns = now;
+            return;
+        }
+        let dt = (now.saturating_sub(self.last_output_ns) as f64 * 1e-9).min(1.0);
+        self.last_output_ns = now;
+        let limited = self.limiter.apply(decision.velocity(), dt);
+        let (vel, rvel) = to_arcos_units(limited.linear_mps, limited.angular_rps);
+        let sent = match self.policy.next(vel, rvel, self.conn.robot_moving(), now) {
+            Output::Velocity { vel_mmps, rvel_dps } => {
+                self.conn.send_velocity(vel_mmps, rvel_dps, &mut self.out);
+                self.counters.messages_out += 2;
+                Some((f32::from(vel_mmps) * 1e-3, f32::from(rvel_dps).to_radians()))
+            }
+            Output::Pulse => {
+                self.conn.send_pulse(&mut self.out);
+                self.counters.messages_out += 1;
+                // A pulse keeps a standing robot standing: zero velocity is what it executes.
+                Some((0.0, 0.0))
+            }
+            Output::Nothing => None,
+        };
+        if let Some((linear_mps, angular_rps)) = sent {
+            self.publish_executed(now, decision, limited.linear_mps != decision.velocity().0 || limited.angular_rps != decision.velocity().1, linear_mps, angular_rps);
+        }
+    }
+
+    fn flush(&mut self) {
+        if self.out.is_empty() {
+            return;
+        }
+        let Some(link) = &mut self.link else {
+            self.out.clear();
+            return;
+        };
+        if let Err(e) = link.write_all(&self.out) {
+            let why = format!("writing to {}: {e}", link.describe());
+            self.lose_link(&why);
+        }
+        self.out.clear();
+    }
+
+    fn publish_status(&mut self, now: u64, state: Option<LifecycleState>) {
+        let open = self.conn.is_open();
+        let stale = self.decision.watchdog_stopped();
+        let emulated = self.identity.as_ref().is_some_and(RobotIdentity::is_emulated);
+        let c = self.counters;
+        let s = &mut self.status;
+        s.stamp_ns = now;
+        s.seq += 1;
+        s.cycles = c.cycles;
+        s.missed_deadlines = c.missed_deadlines;
+        s.faults = c.faults;
+        s.reconnects = c.reconnects;
+        s.dropped_bytes = self.conn.parser_stats().dropped_bytes;
+        s.messages_in = c.messages_in;
+        s.messages_out = c.messages_out;
+        let mut flags = 0;
+        if open {
+            flags |= status_flags::DEVICE_CONNECTED;
+        }
+        if stale {
+            flags |= status_flags::INPUT_STALE;
+        }
+        if !open || !matches!(self.decision, Decision::Drive { .. }) {
+            flags |= status_flags::OUTPUT_SAFE_STOP;
+        }
+        if emulated {
+            flags |= status_flags::EMULATED;
+        }
+        s.flags = flags;
+        let state = state.unwrap_or(if open && !stale {
+            LifecycleState::Running
+        } else if !self.ever_open && self.backoff.failures() == 0 {
+            LifecycleState::Starting
+        } else {
+            LifecycleState::Degraded
+        });
+        s.set_state(state);
+        if let Err(e) = self.ports.status.send(s) {
+            self.counters.faults += 1;
+            tracing::debug!("publishing status: {e}");
+        }
+        self.last_status_ns = now;
+        let line = self.summary();
+        let _ = sd_notify::notify(&[NotifyState::Status(&line)]);
+        tracing::debug!("{line}");
+    }
+}
+
+/// Whether two decisions are the same kind (drive, or stop for the same kind of reason).
+fn same_kind(a: &Decision, b: &Decision) -> bool {
+    match (a, b) {
+        (Decision::Drive { .. }, Decision::Drive { .. }) => true,
+        (Decision::Stop(x), Decision::Stop(y)) => std::mem::discriminant(x) == std::mem::discriminant(y),
+        _ => false,
+    }
+}
