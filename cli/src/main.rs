@@ -3,6 +3,7 @@
 
 mod cmd;
 mod progress;
+mod stack;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -36,6 +37,21 @@ enum Command {
     Bench(cmd::bench::Args),
     /// The controller's confidence threshold from a model's error on held-out data.
     Calibrate(cmd::calibrate::Args),
+    /// Emulate the robot's P3-DX and LMS200 on ptys and TCP, driving a simulated world.
+    Emulate(cmd::emulate::Args),
+    /// Run the whole stack against the emulator and show the robot drive (the main demo).
+    Demo(cmd::demo::Args),
+    /// Run one of the stack's daemons in this process (used by `mmae demo`).
+    #[command(name = "__daemon", hide = true)]
+    Daemon {
+        /// controller, laser-driver or motor-bridge.
+        name: String,
+        /// The daemon's own arguments.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
+    /// Drive the robot from the keyboard, publishing velocity commands as the controller does.
+    Teleop(cmd::teleop::Args),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +66,10 @@ fn main() -> ExitCode {
         Command::EvalOffline(args) => cmd::eval_offline::run(args),
         Command::Bench(args) => cmd::bench::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),
+        Command::Emulate(args) => cmd::emulate::run(args),
+        Command::Demo(args) => cmd::demo::run(args),
+        Command::Daemon { name, args } => return cmd::demo::run_daemon(&name, args),
+        Command::Teleop(args) => cmd::teleop::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

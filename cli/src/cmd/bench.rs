@@ -20,6 +20,9 @@ enum What {
     /// Time one engine step per mode (median, p99) against the time to read the same weight
     /// bytes once, the memory-bandwidth bound.
     Engine(super::bench_engine::BenchEngineArgs),
+    /// Run the whole stack against the emulator and measure the controller's period jitter and
+    /// its scan-to-command latency on the real clock.
+    Stack(super::bench_stack::BenchStackArgs),
     /// Time one PCD update of each RBM and one fine-tuning step of each autoencoder at the
     /// paper's sizes (minibatch 100), as medians over repeated runs.
     Train {
@@ -51,6 +54,7 @@ fn median_ms(repeats: usize, mut f: impl FnMut()) -> f64 {
 pub fn run(args: Args) -> Result<()> {
     let (repeats, threads, json) = match args.what {
         What::Engine(a) => return super::bench_engine::run(a),
+        What::Stack(a) => return super::bench_stack::run(a),
         What::Train { repeats, threads, json } => (repeats, threads, json),
     };
     let config = TrainConfig::default();

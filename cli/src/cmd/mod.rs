@@ -2,13 +2,18 @@
 
 pub mod bench;
 pub mod bench_engine;
+pub mod bench_stack;
 pub mod calibrate;
+pub mod demo;
+pub mod emulate;
 pub mod eval_offline;
 pub mod inspect;
 pub mod npy;
 pub mod record;
+pub mod record_live;
 pub mod render;
 pub mod report;
+pub mod teleop;
 pub mod train;
 pub mod worlds;
 

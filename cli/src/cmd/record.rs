@@ -1,4 +1,5 @@
-//! `mmae record`: a simulated demonstration recorded as a data set.
+//! `mmae record`: a simulated demonstration recorded as a data set, or (`--live`) the scans and
+//! executed commands of a running robot stack.
 
 use anyhow::{Context, Result, bail};
 use mmae_sim::demonstrator::DemonstratorKind;
@@ -22,11 +23,18 @@ enum Demonstrator {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    #[arg(long, required_unless_present = "live")]
+    world: Option<String>,
+    /// Duration in seconds [default: 3600 simulated; with --live, until Ctrl-C or SIGTERM].
     #[arg(long)]
-    world: String,
-    /// Simulated duration in seconds (10 frames a second).
-    #[arg(long, default_value_t = 3600.0)]
-    duration: f64,
+    duration: Option<f64>,
+    /// Record the running robot (or emulator) instead of a simulation: every scan on mmae/scan
+    /// with the command the motor bridge was executing at that time (mmae/cmd_vel_executed).
+    #[arg(long, conflicts_with_all = ["world", "demonstrator", "dynamics", "start", "trajectory", "noise"])]
+    live: bool,
+    /// With --live: prefix of the iceoryx2 service names.
+    #[arg(long, requires = "live")]
+    service_prefix: Option<String>,
     /// Seed of the demonstrator and the laser noise; the same seed gives the same bytes.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -52,15 +60,22 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    if !(args.duration.is_finite() && args.duration > 0.0) {
-        bail!("--duration must be a positive number of seconds, got {}", args.duration);
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration must be a positive number of seconds, got {d}");
     }
+    if args.live {
+        return super::record_live::run(&args.out, args.duration, args.service_prefix.as_deref());
+    }
+    let duration = args.duration.unwrap_or(3600.0);
+    let world_name = args.world.as_deref().unwrap_or_default();
     if !(args.noise.is_finite() && args.noise >= 0.0) {
         bail!("--noise must be a standard deviation >= 0 in metres, got {}", args.noise);
     }
-    let world = World::resolve(&args.world)?;
+    let world = World::resolve(world_name)?;
     let config = RecordConfig {
-        duration_s: args.duration,
+        duration_s: duration,
         seed: args.seed,
         demonstrator: args.demonstrator.map(|d| match d {
             Demonstrator::Endless => DemonstratorKind::Endless,
@@ -76,7 +91,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let partial = args.out.with_extension("mmds.partial");
     let file = std::fs::File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
-    let ticks = (args.duration / mmae_sim::robot::CONTROL_PERIOD_S).round() as u64;
+    let ticks = (duration / mmae_sim::robot::CONTROL_PERIOD_S).round() as u64;
     let bar = crate::progress::bar(ticks, "frames");
     let started = Instant::now();
     let mut poses: Vec<TrajectoryPoint> = Vec::new();
