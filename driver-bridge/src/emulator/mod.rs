@@ -104,6 +104,7 @@ pub struct Emulator {
     last_commanded: (f64, f64),
     was_open: bool,
     was_streaming: bool,
+    was_in_watchdog: bool,
     counters: Counters,
     ranges: [f32; BEAMS],
 }
@@ -232,6 +233,7 @@ impl Emulator {
             last_commanded: (0.0, 0.0),
             was_open: false,
             was_streaming: false,
+            was_in_watchdog: false,
             counters: Counters::default(),
             ranges: [0.0; BEAMS],
         })
@@ -453,6 +455,14 @@ impl Emulator {
                 "stop": commanded == (0.0, 0.0),
             })));
         }
+        let in_watchdog = self.p3dx.in_watchdog();
+        if in_watchdog != self.was_in_watchdog {
+            self.was_in_watchdog = in_watchdog;
+            // The firmware stops the motors by itself: no packet from the client for 2 s.
+            reports.push(Report::Event(json!({
+                "event": if in_watchdog { "firmware_watchdog" } else { "firmware_watchdog_cleared" }, "t_s": now_s,
+            })));
+        }
         let open = self.p3dx.is_open();
         if open != self.was_open {
             self.was_open = open;
@@ -553,6 +563,7 @@ impl Emulator {
             "distance_m": self.base.distance_m(),
             "arcos": {
                 "open": self.p3dx.is_open(), "motors_enabled": self.p3dx.motors_enabled(),
+                "firmware_watchdog": self.p3dx.in_watchdog(),
                 "plugged_in": self.arcos_line.as_ref().map(|l| l.port.is_plugged_in()),
                 "tcp_client": self.arcos_tcp.as_ref().map(|s| s.client.is_some()),
                 "bytes_in": self.counters.arcos_bytes_in, "sips_sent": self.counters.sips_sent,
