@@ -1,0 +1,278 @@
+//! Faults of the running stack: whatever fails, the emulated motors are commanded to zero in
+//! time, and the stack drives again once the fault clears.
+//!
+//! Stop times are measured on CLOCK_MONOTONIC from the moment the test injects the fault to
+//! the moment the emulated P3-DX receives the zero command (the emulator's `commanded` event).
+//! The budget is 250 ms (the motor bridge's command watchdog, or two controller ticks without
+//! a scan) plus [`MARGIN_MS`] for the loops and the scheduler of a shared test machine.
+
+use std::time::Duration;
+
+use iceoryx2::prelude::*;
+use mmae_ipc::{Services, node_names, open_status};
+use mmae_system_tests::{Stack, StackOptions, now_ns};
+use serde_json::Value;
+
+/// Allowance above the 250 ms budget for a bridge loop pass (10 ms), the emulator's loop (1 ms)
+/// and scheduling delays of a loaded machine.
+const MARGIN_MS: f64 = 60.0;
+const BUDGET_MS: f64 = 250.0 + MARGIN_MS;
+
+fn commanded(r: &Value) -> bool {
+    r["type"] == "event" && r["event"] == "commanded"
+}
+
+fn is_stop(r: &Value) -> bool {
+    commanded(r) && r["stop"] == true
+}
+
+fn is_drive(r: &Value) -> bool {
+    commanded(r) && r["linear_mps"].as_f64().unwrap_or(0.0) > 0.0
+}
+
+/// Waits until the newest command the motors got moves the robot forward.
+fn wait_driving(stack: &Stack, what: &str) {
+    let mark = stack.emulator.mark();
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    loop {
+        let reports = stack.emulator.reports();
+        let last = reports.iter().rev().find(|r| commanded(r));
+        if last.is_some_and(is_drive) && reports.len() > mark {
+            return;
+        }
+        assert!(std::time::Instant::now() < deadline, "{what}: the robot is not driving\n{}", stack.logs());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Injects a fault with `inject`, returns the milliseconds until the motors got a zero command.
+fn stop_latency_ms(stack: &mut Stack, what: &str, inject: impl FnOnce(&mut Stack)) -> f64 {
+    wait_driving(stack, what);
+    let mark = stack.emulator.mark();
+    let t0 = now_ns();
+    inject(stack);
+    let stop = stack
+        .emulator
+        .wait_for_after(mark, Duration::from_secs(5), is_stop)
+        .unwrap_or_else(|| panic!("{what}: the motors were not stopped\n{}", stack.logs()));
+    let ms = (stop["mono_ns"].as_u64().unwrap() as f64 - t0 as f64) / 1e6;
+    eprintln!("{what}: motors commanded to zero {ms:.0} ms after the fault");
+    ms
+}
+
+/// Waits for the robot to be driven again after the fault cleared.
+fn recovers(stack: &Stack, what: &str) {
+    let mark = stack.emulator.mark();
+    stack
+        .emulator
+        .wait_for_after(mark, Duration::from_secs(30), is_drive)
+        .unwrap_or_else(|| panic!("{what}: the stack did not drive again\n{}", stack.logs()));
+    let collisions = stack.emulator.reports().iter().filter(|r| r["event"] == "collision").count();
+    assert_eq!(collisions, 0, "{what}: the robot collided\n{}", stack.logs());
+}
+
+#[test]
+fn a_killed_or_hung_controller_stops_the_motors_and_a_restarted_one_drives_again() {
+    let mut stack = Stack::start("controller-faults", &StackOptions::default());
+    stack.wait_until_driving(Duration::from_secs(30));
+
+    let ms = stop_latency_ms(&mut stack, "kill -9 controller", |s| s.controller.as_mut().unwrap().kill());
+    assert!(ms <= BUDGET_MS, "kill -9 controller: {ms:.0} ms");
+    stack.controller.as_mut().unwrap().restart();
+    recovers(&stack, "controller restarted");
+
+    let ms = stop_latency_ms(&mut stack, "SIGSTOP controller", |s| s.controller.as_ref().unwrap().signal(libc::SIGSTOP));
+    assert!(ms <= BUDGET_MS, "SIGSTOP controller: {ms:.0} ms");
+    std::thread::sleep(Duration::from_millis(500));
+    stack.controller.as_ref().unwrap().signal(libc::SIGCONT);
+    recovers(&stack, "controller continued");
+}
+
+#[test]
+fn laser_faults_stop_the_motors_and_the_stack_recovers() {
+    let mut stack = Stack::start("laser-faults", &StackOptions::default());
+    stack.wait_until_driving(Duration::from_secs(30));
+
+    let ms = stop_latency_ms(&mut stack, "kill -9 laser driver", |s| s.laser_driver.kill());
+    assert!(ms <= BUDGET_MS, "kill -9 laser driver: {ms:.0} ms");
+    stack.laser_driver.restart();
+    recovers(&stack, "laser driver restarted");
+
+    let ms = stop_latency_ms(&mut stack, "laser stops answering", |s| s.emulator.command("fault lms silent on"));
+    assert!(ms <= BUDGET_MS, "laser silent: {ms:.0} ms");
+    stack.emulator.command("fault lms silent off");
+    recovers(&stack, "laser answers again");
+
+    let ms = stop_latency_ms(&mut stack, "NaN scans (dazzled laser)", |s| s.emulator.command("fault lms dazzle on"));
+    assert!(ms <= BUDGET_MS, "NaN scans: {ms:.0} ms");
+    stack.emulator.command("fault lms dazzle off");
+    recovers(&stack, "laser no longer dazzled");
+
+    let ms = stop_latency_ms(&mut stack, "laser unplugged", |s| s.emulator.command("fault lms hangup"));
+    assert!(ms <= BUDGET_MS, "laser unplugged: {ms:.0} ms");
+    stack.emulator.command("fault lms plug");
+    recovers(&stack, "laser plugged back in");
+}
+
+#[test]
+fn a_killed_motor_bridge_leaves_the_robot_to_its_firmware_watchdog_and_a_new_one_takes_over() {
+    let mut stack = Stack::start("bridge-faults", &StackOptions::default());
+    stack.wait_until_driving(Duration::from_secs(30));
+    wait_driving(&stack, "before killing the bridge");
+    let mark = stack.emulator.mark();
+    let t0 = now_ns();
+    stack.motor_bridge.kill();
+    // Nothing commands zero now: the firmware's own watchdog stops the motors 2 s after the
+    // last packet, and the wheels then brake at the firmware's deceleration.
+    let engaged = stack
+        .emulator
+        .wait_for_after(mark, Duration::from_secs(5), |r| r["event"] == "firmware_watchdog")
+        .unwrap_or_else(|| panic!("the firmware watchdog did not stop the robot\n{}", stack.logs()));
+    let s = (engaged["mono_ns"].as_u64().unwrap() as f64 - t0 as f64) / 1e9;
+    eprintln!("kill -9 motor bridge: the firmware watchdog stopped the motors {s:.2} s after the kill");
+    assert!(s <= 2.0 + MARGIN_MS / 1e3, "{s:.2} s");
+    stack
+        .emulator
+        .wait_for_after(mark, Duration::from_secs(5), |r| {
+            r["type"] == "status" && r["velocity"][0].as_f64() == Some(0.0) && r["velocity"][1].as_f64() == Some(0.0)
+        })
+        .unwrap_or_else(|| panic!("the wheels did not come to rest\n{}", stack.logs()));
+    // The robot is still open from the dead bridge's session; the new one closes and resyncs.
+    stack.motor_bridge.restart();
+    recovers(&stack, "bridge restarted");
+}
+
+#[test]
+fn serial_garbage_on_both_lines_is_counted_and_skipped() {
+    let mut stack = Stack::start("garbage", &StackOptions::default());
+    stack.wait_until_driving(Duration::from_secs(30));
+    wait_driving(&stack, "before the garbage");
+    stack.emulator.command("fault lms garbage on");
+    stack.emulator.command("fault arcos garbage on");
+    std::thread::sleep(Duration::from_secs(3));
+    stack.emulator.command("status");
+    let status = stack
+        .emulator
+        .wait_for_after(stack.emulator.mark().saturating_sub(1), Duration::from_secs(2), |r| {
+            r["type"] == "status" && r["lms"]["injected"].as_u64().unwrap_or(0) > 0
+        })
+        .expect("a status with the injected bytes");
+    assert!(status["arcos"]["injected"].as_u64().unwrap() > 0);
+    stack.emulator.command("fault lms clear");
+    stack.emulator.command("fault arcos clear");
+    recovers(&stack, "garbage stopped");
+    // Garbage between telegrams costs no scans: the robot kept driving the whole time.
+    let driven = stack.emulator.last_status().unwrap()["distance_m"].as_f64().unwrap();
+    assert!(driven > 1.0, "{driven} m");
+    // Both drivers counted what they skipped.
+    let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+    let statuses = open_status(&node, &Services::new(&stack.prefix).unwrap()).unwrap().subscriber().unwrap();
+    let mut dropped = std::collections::HashMap::new();
+    let deadline = std::time::Instant::now() + Duration::from_secs(5);
+    while dropped.len() < 2 && std::time::Instant::now() < deadline {
+        while let Some(s) = statuses.receive().unwrap() {
+            if s.dropped_bytes > 0 {
+                dropped.insert(s.node_name().to_owned(), s.dropped_bytes);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    eprintln!("bytes skipped by the drivers: {dropped:?}");
+    for node in [node_names::LASER_DRIVER, node_names::MOTOR_BRIDGE] {
+        assert!(dropped.contains_key(node), "{node} reported no dropped bytes: {dropped:?}");
+    }
+}
+
+/// One fault of the soak test: how to inject it, how to clear it, and whether the firmware's
+/// watchdog (2 s) rather than a zero command is what stops the robot.
+#[derive(Debug, Clone, Copy)]
+enum Soak {
+    KillController,
+    HangController,
+    KillLaserDriver,
+    LaserSilent,
+    LaserDazzled,
+    LaserUnplugged,
+    RobotUnplugged,
+}
+
+impl Soak {
+    const ALL: [Soak; 7] = [
+        Soak::KillController,
+        Soak::HangController,
+        Soak::KillLaserDriver,
+        Soak::LaserSilent,
+        Soak::LaserDazzled,
+        Soak::LaserUnplugged,
+        Soak::RobotUnplugged,
+    ];
+
+    fn inject(self, s: &mut Stack) {
+        match self {
+            Soak::KillController => s.controller.as_mut().unwrap().kill(),
+            Soak::HangController => s.controller.as_ref().unwrap().signal(libc::SIGSTOP),
+            Soak::KillLaserDriver => s.laser_driver.kill(),
+            Soak::LaserSilent => s.emulator.command("fault lms silent on"),
+            Soak::LaserDazzled => s.emulator.command("fault lms dazzle on"),
+            Soak::LaserUnplugged => s.emulator.command("fault lms hangup"),
+            Soak::RobotUnplugged => s.emulator.command("fault arcos hangup"),
+        }
+    }
+
+    fn clear(self, s: &mut Stack) {
+        match self {
+            Soak::KillController => s.controller.as_mut().unwrap().restart(),
+            Soak::HangController => s.controller.as_ref().unwrap().signal(libc::SIGCONT),
+            Soak::KillLaserDriver => s.laser_driver.restart(),
+            Soak::LaserSilent | Soak::LaserDazzled | Soak::LaserUnplugged => s.emulator.command("fault lms clear"),
+            Soak::RobotUnplugged => s.emulator.command("fault arcos clear"),
+        }
+    }
+}
+
+/// Many faults in a row, chosen by a fixed seed, within a bounded time: each must stop the
+/// robot in time and be recovered from. Prints how many were survived.
+#[test]
+fn soak_random_faults_in_a_row() {
+    let mut stack = Stack::start("soak", &StackOptions::default());
+    stack.wait_until_driving(Duration::from_secs(30));
+    let started = std::time::Instant::now();
+    let mut state = 0x5eed_u64;
+    let (mut survived, mut tried) = (0, 0);
+    let mut failures = Vec::new();
+    while tried < 12 && started.elapsed() < Duration::from_secs(90) {
+        // xorshift: a fixed sequence of faults on every run.
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let fault = Soak::ALL[(state % Soak::ALL.len() as u64) as usize];
+        tried += 1;
+        wait_driving(&stack, &format!("{fault:?}"));
+        let mark = stack.emulator.mark();
+        let t0 = now_ns();
+        fault.inject(&mut stack);
+        let stopped = match fault {
+            // The bridge cannot reach the robot: its firmware stops it after 2 s without packets.
+            Soak::RobotUnplugged => stack
+                .emulator
+                .wait_for_after(mark, Duration::from_secs(5), |r| r["event"] == "firmware_watchdog")
+                .map(|r| (r["mono_ns"].as_u64().unwrap() as f64 - t0 as f64) / 1e6 <= 2000.0 + MARGIN_MS),
+            _ => stack
+                .emulator
+                .wait_for_after(mark, Duration::from_secs(5), is_stop)
+                .map(|r| (r["mono_ns"].as_u64().unwrap() as f64 - t0 as f64) / 1e6 <= BUDGET_MS),
+        };
+        std::thread::sleep(Duration::from_millis(300));
+        fault.clear(&mut stack);
+        let again = stack.emulator.wait_for_after(stack.emulator.mark(), Duration::from_secs(30), is_drive);
+        let collided = stack.emulator.reports().iter().any(|r| r["event"] == "collision");
+        if stopped == Some(true) && again.is_some() && !collided {
+            survived += 1;
+        } else {
+            failures.push(format!("{fault:?}: stopped in time {stopped:?}, drove again {}", again.is_some()));
+        }
+    }
+    eprintln!("soak: survived {survived} of {tried} faults in {:.0} s", started.elapsed().as_secs_f64());
+    assert!(failures.is_empty(), "{failures:?}\n{}", stack.logs());
+    assert!(tried >= 6, "only {tried} faults fitted in the time");
+}

@@ -1,0 +1,119 @@
+//! The systemd units: `systemd-analyze verify` accepts them (with the real binaries), they say
+//! what the stack relies on, and the shipped configuration files are the daemons' defaults.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::process::Command;
+
+use mmae_system_tests::{binary, workspace_root};
+
+const DAEMONS: [&str; 3] = ["mmae-laser-driver", "mmae-controller", "mmae-motor-bridge"];
+
+fn systemd_dir() -> PathBuf {
+    workspace_root().join("systemd")
+}
+
+/// `key=value` lines of a unit, by key (every value of repeated keys).
+fn unit_keys(name: &str) -> HashMap<String, Vec<String>> {
+    let text = std::fs::read_to_string(systemd_dir().join(name)).unwrap_or_else(|e| panic!("reading {name}: {e}"));
+    let mut keys: HashMap<String, Vec<String>> = HashMap::new();
+    for line in text.lines().map(str::trim).filter(|l| !l.starts_with('#') && !l.starts_with('[')) {
+        if let Some((k, v)) = line.split_once('=') {
+            keys.entry(k.trim().to_owned()).or_default().push(v.trim().to_owned());
+        }
+    }
+    keys
+}
+
+#[test]
+fn systemd_analyze_verify_accepts_the_units() {
+    let Ok(out) = Command::new("systemd-analyze").arg("--version").output() else {
+        panic!("systemd-analyze is not installed (apt-get install systemd); .ci/run installs it");
+    };
+    assert!(out.status.success());
+    // Point ExecStart at the binaries just built, so verify checks real executables.
+    let dir = tempfile::tempdir().unwrap();
+    let mut units = Vec::new();
+    for entry in std::fs::read_dir(systemd_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !(name.ends_with(".service") || name.ends_with(".target")) {
+            continue;
+        }
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        for daemon in DAEMONS {
+            text = text.replace(&format!("/usr/local/bin/{daemon}"), &binary(daemon).display().to_string());
+        }
+        let copy = dir.path().join(&name);
+        std::fs::write(&copy, text).unwrap();
+        units.push(copy);
+    }
+    assert_eq!(units.len(), 4, "three services and the target");
+    let out = Command::new("systemd-analyze")
+        .args(["verify", "--man=no"])
+        .args(&units)
+        .env("SYSTEMD_LOG_LEVEL", "notice")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && stderr.trim().is_empty(), "systemd-analyze verify:\n{stderr}");
+}
+
+#[test]
+fn the_services_are_notify_services_with_watchdog_restart_and_shared_ipc() {
+    for daemon in DAEMONS {
+        let unit = format!("{daemon}.service");
+        let keys = unit_keys(&unit);
+        let one = |k: &str| keys.get(k).and_then(|v| v.last()).map(String::as_str);
+        assert_eq!(one("Type"), Some("notify"), "{unit}");
+        assert!(one("WatchdogSec").is_some(), "{unit}: WatchdogSec");
+        assert_eq!(one("Restart"), Some("on-failure"), "{unit}");
+        assert_eq!(one("User"), Some("mmae"), "{unit}: one user for all daemons");
+        assert_eq!(one("RemoveIPC"), Some("no"), "{unit}");
+        assert_ne!(one("PrivateTmp"), Some("yes"), "{unit}: iceoryx2 keeps its files in /tmp/iceoryx2");
+        if one("ProtectSystem") == Some("strict") {
+            let rw = keys.get("ReadWritePaths").map(|v| v.join(" ")).unwrap_or_default();
+            assert!(rw.contains("/tmp/iceoryx2") && rw.contains("/dev/shm"), "{unit}: ReadWritePaths {rw:?}");
+        }
+        assert_eq!(one("WantedBy"), Some("mmae.target"), "{unit}");
+        assert!(one("ExecStart").unwrap().contains(&format!("/usr/local/bin/{daemon} ")), "{unit}");
+    }
+    for daemon in ["mmae-controller", "mmae-motor-bridge"] {
+        let keys = unit_keys(&format!("{daemon}.service"));
+        assert_eq!(keys["CPUSchedulingPolicy"], ["fifo"], "{daemon}: realtime scheduling");
+        assert_eq!(keys["LimitMEMLOCK"], ["infinity"], "{daemon}");
+        assert!(keys["ExecStart"][0].contains("--lock-memory"), "{daemon}: memory locking");
+    }
+    // The bridge's own watchdog stops the motors; it must not stop or restart with the controller.
+    let bridge = unit_keys("mmae-motor-bridge.service");
+    for key in ["Requires", "BindsTo", "PartOf", "Requisite"] {
+        for value in bridge.get(key).into_iter().flatten() {
+            assert!(!value.contains("mmae-controller"), "the bridge has {key}={value}");
+        }
+    }
+    let sysusers = std::fs::read_to_string(systemd_dir().join("mmae-sysusers.conf")).unwrap();
+    assert!(sysusers.lines().any(|l| l.starts_with("u mmae ")), "{sysusers}");
+    let tmpfiles = std::fs::read_to_string(systemd_dir().join("mmae-tmpfiles.conf")).unwrap();
+    assert!(tmpfiles.lines().any(|l| l.starts_with("d /tmp/iceoryx2 ")), "{tmpfiles}");
+}
+
+#[test]
+fn the_shipped_configuration_files_are_the_documented_defaults() {
+    for (daemon, file) in [
+        ("mmae-laser-driver", "laser-driver.toml"),
+        ("mmae-controller", "controller.toml"),
+        ("mmae-motor-bridge", "motor-bridge.toml"),
+    ] {
+        let out = Command::new(binary(daemon)).arg("--print-config").output().unwrap();
+        assert!(out.status.success(), "{daemon} --print-config: {}", String::from_utf8_lossy(&out.stderr));
+        let printed = String::from_utf8(out.stdout).unwrap();
+        let shipped_path = systemd_dir().join("etc/mmae").join(file);
+        let shipped = std::fs::read_to_string(&shipped_path).unwrap_or_else(|e| panic!("{}: {e}", shipped_path.display()));
+        assert_eq!(
+            shipped,
+            printed,
+            "{} differs from `{daemon} --print-config`; regenerate it with that command",
+            shipped_path.display()
+        );
+    }
+}
