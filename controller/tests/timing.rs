@@ -104,14 +104,16 @@ fn a_scan_30_ms_late_is_a_missing_frame_then_a_burst() {
 }
 
 #[test]
-fn missing_twice_in_a_row_stops_until_a_full_window() {
+fn missing_twice_in_a_row_stops_until_the_window_is_acceptable_again() {
     let arrivals = script(16, |t, v| {
         if t == 7 || t == 8 {
             v.retain(|a| a.scan.seq != t);
         }
     });
     let out = run(&arrivals, 16);
-    assert_eq!(flags(&out), "SSSSDDdSSSSSDDDD");
+    // Stopped at the second miss; three acceptable ticks later it drives, degraded while the
+    // two misses are in the window.
+    assert_eq!(flags(&out), "SSSSDDdSSSddDDDD");
     assert!(out[7].0.flags & cmd_flags::STOPPED_NO_DATA != 0);
     assert_eq!((out[7].0.linear_mps, out[7].0.angular_rps), (0.0, 0.0));
 }
