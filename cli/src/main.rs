@@ -31,6 +31,9 @@ enum Command {
     Npy(cmd::npy::Args),
     /// Train the autoencoders: RBM pretraining, fine-tuning, export to weights files.
     Train(cmd::train::Args),
+    /// Closed-loop evaluation by time to collision in simulated worlds; `mmae eval paper`
+    /// reproduces the paper's tables.
+    Eval(cmd::eval::Args),
     /// Command errors of trained models on held-out recorded data, with a figure.
     EvalOffline(cmd::eval_offline::Args),
     /// Benchmarks that print timings measured on this machine.
@@ -63,6 +66,7 @@ fn main() -> ExitCode {
         Command::Inspect(args) => cmd::inspect::run(args),
         Command::Npy(args) => cmd::npy::run(args),
         Command::Train(args) => cmd::train::run(args),
+        Command::Eval(args) => cmd::eval::run(args),
         Command::EvalOffline(args) => cmd::eval_offline::run(args),
         Command::Bench(args) => cmd::bench::run(args),
         Command::Calibrate(args) => cmd::calibrate::run(args),

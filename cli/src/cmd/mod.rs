@@ -6,6 +6,7 @@ pub mod bench_stack;
 pub mod calibrate;
 pub mod demo;
 pub mod emulate;
+pub mod eval;
 pub mod eval_offline;
 pub mod inspect;
 pub mod npy;

@@ -1,0 +1,347 @@
+//! `mmae eval`: closed-loop evaluation by time to collision, the measure of Sergeant et al.
+//!
+//! A trained model drives the simulated robot from each start pose of a world until it touches
+//! a wall or the cap is reached, in-process and far faster than real time, on every core.
+//! `mmae eval paper` runs the paper's experiments and writes the report with its tables.
+
+mod driver;
+mod missing;
+mod paper;
+mod plot;
+mod runner;
+mod table;
+mod trial;
+
+use anyhow::{Context, Result, bail};
+use missing::{Missing, MissingIn};
+use mmae_engine::{Mode, Precision};
+use mmae_sim::{Pose, World};
+use runner::{Job, run_all, total_ticks, trial_seed};
+use std::path::{Path, PathBuf};
+use table::Table;
+use trial::TrialRecord;
+
+#[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+#[command(after_help = "A trial is a success when the robot drives more than 60 s before its first collision \
+    (the paper's rule) with a mean speed of at least 0.1 m/s, so a robot that stops itself never passes. \
+    Trials stop at the cap. Every trial has a fixed seed derived from --seed and its pose's place in the \
+    list, so a run gives the same results every time.")]
+pub struct Args {
+    #[command(subcommand)]
+    paper: Option<Sub>,
+    #[command(flatten)]
+    single: SingleArgs,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum Sub {
+    /// Run the paper's experiments (simple worlds and 12-hour runs, the complex world, laser
+    /// noise, missing frames) and write the tables beside the paper's numbers, trajectory plots
+    /// and every result as JSON into a report folder.
+    ///
+    /// Sections: `simple`: the short, long and curved corridors from their five start poses in
+    /// every mode, and one long run per mode in the short corridor. `complex`: the paper's
+    /// complex world from its ten start poses (Table 2). `noise`: laser noise sigma 0.01, 0.1,
+    /// 0.5 and 1.0 m in the complex world and the short corridor (Table 3). `missing`: the six
+    /// missing-frame cases of Table 4 in the short corridor, for the three modes and the
+    /// frame-dropout SMAE, three ways: the named window slots empty with the engine alone (the
+    /// paper's experiment), the same number of scans lost from the stream with the engine alone,
+    /// and that stream through the robot's controller core with its dropout policy.
+    ///
+    /// The complex world is read from `--worlds` (complex.yaml; its poses from complex.poses
+    /// there, else the ten of the paper's table). The report folder gets README.md (the tables,
+    /// the paper's numbers beside them), results.json (every trial), plots/*.png and
+    /// complex.poses; the tables are also printed.
+    Paper(paper::Args),
+}
+
+/// How the model is run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ModeArg {
+    /// MMAE, command input all zero (default weights: weights/mmae.mmae).
+    Zci,
+    /// MMAE, the four previously generated commands fed back (default weights: weights/mmae.mmae).
+    Pgci,
+    /// The sensor-only autoencoder (default weights: weights/smae.mmae).
+    Smae,
+}
+
+impl ModeArg {
+    fn mode(self) -> Mode {
+        match self {
+            Self::Zci => Mode::Zci,
+            Self::Pgci => Mode::Pgci,
+            Self::Smae => Mode::Smae,
+        }
+    }
+}
+
+/// Number format of the engine's weight matrices.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum PrecisionArg {
+    /// As trained (the controller's default).
+    F32,
+    /// Half precision: twice as fast, commands within 1e-3 of f32.
+    F16,
+}
+
+impl PrecisionArg {
+    fn precision(self) -> Precision {
+        match self {
+            Self::F32 => Precision::F32,
+            Self::F16 => Precision::F16,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum OnOff {
+    On,
+    Off,
+}
+
+#[derive(Debug, clap::Args)]
+struct SingleArgs {
+    /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    #[arg(long, required = true)]
+    world: Option<String>,
+    /// Start poses, one `x,y,theta_degrees` a line (metres in the map's frame) [default: the
+    /// world's own: a built-in world's, or `<map>.poses` beside a YAML].
+    #[arg(long)]
+    poses: Option<PathBuf>,
+    /// How the model is run.
+    #[arg(long, value_enum, default_value = "smae")]
+    mode: ModeArg,
+    /// Weights file [default: weights/smae.mmae for smae, weights/mmae.mmae for zci and pgci].
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    /// Laser range noise, standard deviation in metres.
+    #[arg(long, default_value_t = 0.0)]
+    noise: f64,
+    /// Missing frames: none, a case of the paper's Table 4 (oldest, oldest3, middle, middle3,
+    /// newest, newest3) or random:P (each scan lost with probability P).
+    #[arg(long, default_value = "none")]
+    missing: String,
+    /// Where a case's frames go missing: window (those slots of every window are empty, as in
+    /// the paper) or stream (the scans of those ticks of every five are lost, so each lost frame
+    /// passes through the window, as a controller sees it).
+    #[arg(long, value_enum, default_value = "window")]
+    missing_in: MissingIn,
+    /// Run the robot's controller core with its runtime dropout policy (stops after too many
+    /// missing scans, resumes after five fresh ones); off runs the engine alone, as the paper.
+    #[arg(long, value_enum, default_value = "off")]
+    dropout_policy: OnOff,
+    /// Simulated seconds after which a trial stops.
+    #[arg(long, default_value_t = 600.0)]
+    cap: f64,
+    /// Seed of the laser noise and random frame loss.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Number format of the engine's weights.
+    #[arg(long, value_enum, default_value = "f32")]
+    precision: PrecisionArg,
+    /// Threads (0: one per core).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Print one JSON object instead of the table (no progress bar).
+    #[arg(long)]
+    json: bool,
+    /// Folder for a PNG of the trajectories (`<world>-<mode>.png`).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> Result<()> {
+    match args.paper {
+        Some(Sub::Paper(a)) => paper::run(a),
+        None => run_single(args.single),
+    }
+}
+
+fn run_single(args: SingleArgs) -> Result<()> {
+    let world_spec = args.world.as_deref().expect("clap requires --world");
+    let world = World::resolve(world_spec)?;
+    let poses = match &args.poses {
+        Some(path) => mmae_sim::poses::read(path)?,
+        None => world.start_poses.clone(),
+    };
+    if poses.is_empty() {
+        bail!(
+            "world {} has no start poses: give --poses FILE (one x,y,theta_degrees a line; `mmae eval paper` \
+             writes the paper's ten for its complex world as complex.poses in its report folder)",
+            world.name
+        );
+    }
+    let mode = args.mode.mode();
+    let missing = Missing::parse(&args.missing, args.missing_in).map_err(anyhow::Error::msg)?;
+    let dropout_policy = args.dropout_policy == OnOff::On;
+    check_missing(missing, dropout_policy)?;
+    check_trial_numbers(args.noise, args.cap)?;
+    let weights = match &args.weights {
+        Some(path) => path.clone(),
+        None => find(Path::new(default_weights(mode)), "--weights FILE")?,
+    };
+    let model = load_model(&weights)?;
+    let stride = if args.out.is_some() { trajectory_stride(args.cap) } else { 0 };
+    let jobs: Vec<Job<'_>> = poses
+        .iter()
+        .enumerate()
+        .map(|(k, &start)| Job {
+            grid: &world.grid,
+            model: &model,
+            mode,
+            precision: args.precision.precision(),
+            missing,
+            dropout_policy,
+            noise_sigma_m: args.noise,
+            cap_s: args.cap,
+            start,
+            seed: trial_seed(args.seed, k),
+            trajectory_stride: stride,
+        })
+        .collect();
+    let bar = if args.json {
+        indicatif::ProgressBar::hidden()
+    } else {
+        crate::progress::bar(total_ticks(&jobs), "control steps")
+    };
+    let trials = run_all(&jobs, args.threads, &bar)?;
+    bar.finish_and_clear();
+    let successes = trials.iter().filter(|t| t.success).count();
+
+    if let Some(dir) = &args.out {
+        let png = dir.join(format!("{}-{}.png", world.name, mode.name()));
+        plot::trajectories_png(&world.grid, &trials, &png)?;
+        if !args.json {
+            println!("wrote {}", png.display());
+        }
+    }
+    if args.json {
+        let value = serde_json::json!({
+            "world": world.name,
+            "mode": mode.name(),
+            "weights": weights.display().to_string(),
+            "precision": args.precision.precision().name(),
+            "noise_sigma_m": args.noise,
+            "missing": missing.label(),
+            "dropout_policy": dropout_policy,
+            "cap_s": args.cap,
+            "seed": args.seed,
+            "trials": trials.iter().map(TrialRecord::to_json).collect::<Vec<_>>(),
+            "successes": successes,
+            "poses": trials.len(),
+        });
+        println!("{value}");
+        return Ok(());
+    }
+    println!(
+        "{} in {}, {} ({}), noise {} m, missing {}, {}, cap {} s",
+        mode.label(),
+        world.name,
+        weights.display(),
+        args.precision.precision().name(),
+        args.noise,
+        missing.label(),
+        if dropout_policy { "controller core with the dropout policy" } else { "engine alone" },
+        args.cap
+    );
+    let mut table =
+        Table::new(["#", "pose", "time s", "end", "distance m", "mean speed m/s", "success"]).left_aligned(2);
+    for (k, t) in trials.iter().enumerate() {
+        table.row([
+            (k + 1).to_string(),
+            pose_text(&t.pose),
+            format!("{:.1}", t.time_s),
+            trial::end_name(t.end).to_string(),
+            format!("{:.1}", t.distance_m),
+            format!("{:.3}", t.mean_speed_mps),
+            if t.success { "yes" } else { "no" }.to_string(),
+        ]);
+    }
+    print!("{}", table.to_markdown());
+    println!("successes: {successes} of {}", trials.len());
+    Ok(())
+}
+
+/// The runtime dropout policy judges a stream of scans, which cannot miss one slot of every
+/// window (see [`missing`]).
+fn check_missing(missing: Missing, dropout_policy: bool) -> Result<()> {
+    if dropout_policy && matches!(missing, Missing::Window { .. }) {
+        bail!(
+            "the runtime dropout policy sees a stream of scans, in which a frame cannot be missing from \
+             one window slot only: use --missing-in stream with --dropout-policy on"
+        );
+    }
+    Ok(())
+}
+
+fn check_trial_numbers(noise: f64, cap: f64) -> Result<()> {
+    if !(noise.is_finite() && noise >= 0.0) {
+        bail!("--noise {noise}: must be a standard deviation >= 0 in metres");
+    }
+    if !(cap.is_finite() && cap > 0.0) {
+        bail!("--cap {cap}: must be a positive number of seconds");
+    }
+    Ok(())
+}
+
+/// The weights a mode runs by default.
+fn default_weights(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Zci | Mode::Pgci => "weights/mmae.mmae",
+        Mode::Smae => "weights/smae.mmae",
+    }
+}
+
+/// A default path, relative to the current folder or else to the workspace this tool was
+/// built in (so that it works from anywhere in a checkout).
+fn find(relative: &Path, instead: &str) -> Result<PathBuf> {
+    if relative.exists() {
+        return Ok(relative.to_path_buf());
+    }
+    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap_or(Path::new("."));
+    let there = workspace.join(relative);
+    if there.exists() {
+        return Ok(there);
+    }
+    bail!("{} not found here or in {}: give {instead}", relative.display(), workspace.display())
+}
+
+fn load_model(path: &Path) -> Result<mmae_weights::Model> {
+    mmae_weights::load_path(path).with_context(|| format!("loading the weights {}", path.display()))
+}
+
+/// Ticks between kept trajectory points: every tick up to 20,000, fewer for longer trials.
+fn trajectory_stride(cap_s: f64) -> usize {
+    (driver::ticks_of(cap_s) / 20_000).max(1) as usize
+}
+
+/// `(x, y, theta°)` with the numbers as short as they go.
+fn pose_text(p: &Pose) -> String {
+    let n = |v: f64| {
+        let s = format!("{:.2}", v);
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        if s == "-0" { "0".to_string() } else { s.to_string() }
+    };
+    format!("({}, {}, {}°)", n(p.x), n(p.y), n(p.theta.to_degrees()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn poses_read_short() {
+        assert_eq!(pose_text(&Pose::from_degrees(16.0, -14.8, 180.0)), "(16, -14.8, 180°)");
+        assert_eq!(pose_text(&Pose::from_degrees(-0.001, 0.5, -45.0)), "(0, 0.5, -45°)");
+    }
+
+    #[test]
+    fn the_policy_cannot_see_window_slots() {
+        let window = Missing::case("oldest", MissingIn::Window);
+        assert!(check_missing(window, true).is_err());
+        assert!(check_missing(window, false).is_ok());
+        assert!(check_missing(Missing::case("oldest", MissingIn::Stream), true).is_ok());
+    }
+}

@@ -1,0 +1,127 @@
+//! Running many trials on every core, deterministically.
+//!
+//! Trials are independent and each has its own seed, so the results do not depend on how many
+//! threads run them or in which order; the longest trials start first so that the cores finish
+//! together.
+
+use super::driver::{Driver, engine_config, ticks_of};
+use super::missing::Missing;
+use super::trial::TrialRecord;
+use anyhow::{Result, anyhow};
+use indicatif::ProgressBar;
+use mmae_engine::{Mode, Precision};
+use mmae_sim::trial::{TrialConfig, run_trial};
+use mmae_sim::{Grid, Pose};
+use mmae_weights::Model;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Everything one trial needs.
+#[derive(Clone)]
+pub struct Job<'a> {
+    /// The map.
+    pub grid: &'a Grid,
+    /// The trained model.
+    pub model: &'a Model,
+    /// How the model is run.
+    pub mode: Mode,
+    /// Number format of the engine's weights.
+    pub precision: Precision,
+    /// Frames the controller does not get.
+    pub missing: Missing,
+    /// Run the robot's controller core with its dropout policy (else the engine alone).
+    pub dropout_policy: bool,
+    /// Laser range noise, standard deviation in metres.
+    pub noise_sigma_m: f64,
+    /// Simulated time after which the trial stops, in seconds.
+    pub cap_s: f64,
+    /// Start pose.
+    pub start: Pose,
+    /// Seed of the noise and random loss.
+    pub seed: u64,
+    /// Keep every n-th tick of the path (0: only the end).
+    pub trajectory_stride: usize,
+}
+
+/// The seed of trial `index` (the pose's position in its list) under the run's `seed`, so
+/// that every mode meets the same noise from the same pose.
+pub fn trial_seed(seed: u64, index: usize) -> u64 {
+    // splitmix64: neighbouring inputs give unrelated seeds.
+    let mut z = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(index as u64).wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Runs one trial, counting its ticks on `progress`.
+pub fn run_job(job: &Job<'_>, progress: &ProgressBar) -> Result<TrialRecord> {
+    let config = engine_config(job.mode, job.precision);
+    let mut driver = Driver::new(job.model, config, job.missing, job.dropout_policy, progress)
+        .map_err(|e| anyhow!("{} engine: {e}", job.mode.label()))?;
+    let mut trial = TrialConfig::new(job.start);
+    trial.cap_s = job.cap_s;
+    trial.noise_sigma_m = job.noise_sigma_m;
+    trial.missing = job.missing.sim_frames();
+    trial.seed = job.seed;
+    trial.trajectory_stride = job.trajectory_stride;
+    let outcome = run_trial(job.grid, &mut driver, &trial);
+    // A trial that ended early still counts as its whole cap on the bar.
+    progress.inc(ticks_of(job.cap_s).saturating_sub(driver.reported()));
+    Ok(TrialRecord::from_outcome(job.start, outcome))
+}
+
+/// Control ticks of all jobs at their caps: the length of the progress bar.
+pub fn total_ticks(jobs: &[Job<'_>]) -> u64 {
+    jobs.iter().map(|j| ticks_of(j.cap_s)).sum()
+}
+
+/// Runs every job on `threads` threads (0: one per core); results in the order of `jobs`.
+pub fn run_all(jobs: &[Job<'_>], threads: usize, progress: &ProgressBar) -> Result<Vec<TrialRecord>> {
+    let threads = match threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    }
+    .min(jobs.len().max(1));
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by(|&a, &b| jobs[b].cap_s.total_cmp(&jobs[a].cap_s));
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<TrialRecord>>>> = Mutex::new((0..jobs.len()).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..threads {
+            s.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&index) = order.get(k) else { break };
+                    let record = run_job(&jobs[index], progress);
+                    let failed = record.is_err();
+                    results.lock().expect("no thread panics holding the results")[index] = Some(record);
+                    if failed {
+                        // Let the other threads run dry instead of starting new trials.
+                        next.store(order.len(), Ordering::Relaxed);
+                    }
+                }
+            });
+        }
+    });
+    let results = results.into_inner().expect("no thread panicked");
+    if let Some(pos) = results.iter().position(|r| matches!(r, Some(Err(_)))) {
+        return Err(results.into_iter().nth(pos).flatten().expect("an error").unwrap_err());
+    }
+    Ok(results.into_iter().map(|r| r.expect("every job ran").expect("no job failed")).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_differ_per_pose_and_run() {
+        let a: Vec<u64> = (0..10).map(|k| trial_seed(0, k)).collect();
+        let mut unique = a.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        assert_eq!(unique.len(), 10);
+        assert_ne!(trial_seed(1, 0), trial_seed(0, 1));
+        assert_eq!(trial_seed(3, 4), trial_seed(3, 4));
+    }
+}

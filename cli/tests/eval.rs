@@ -1,0 +1,177 @@
+//! `mmae eval` as a user runs it: closed-loop trials with the shipped weights, short caps.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mmae(args: &[&str], dir: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mmae")).args(args).current_dir(dir).output().expect("mmae runs")
+}
+
+fn ok(args: &[&str], dir: &Path) -> String {
+    let out = mmae(args, dir);
+    assert!(out.status.success(), "mmae {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn json(args: &[&str], dir: &Path) -> serde_json::Value {
+    let text = ok(args, dir);
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("not JSON ({e}): {text}"))
+}
+
+/// The paper's complex world beside the checkout, if it is there.
+fn complex_yaml() -> Option<PathBuf> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/worlds/complex.yaml");
+    path.exists().then_some(path)
+}
+
+#[test]
+fn eval_json_has_a_trial_per_pose_and_a_short_cap_never_succeeds() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = json(&["eval", "--world", "short", "--mode", "zci", "--cap", "20", "--json"], dir.path());
+    let trials = v["trials"].as_array().unwrap();
+    assert_eq!(trials.len(), 5, "the short corridor's five start poses");
+    for t in trials {
+        assert_eq!(t["pose"].as_array().unwrap().len(), 3);
+        for key in ["time_s", "distance_m", "mean_speed_mps"] {
+            assert!(t[key].as_f64().is_some(), "{key} in {t}");
+        }
+        // The shipped MMAE drives the short corridor without touching a wall.
+        assert_eq!(t["collided"], false, "{t}");
+        assert_eq!(t["time_s"], 20.0);
+        assert!(t["mean_speed_mps"].as_f64().unwrap() > 0.1, "{t}");
+        assert_eq!(t["success"], false, "20 s is not more than 60 s: {t}");
+    }
+    assert_eq!(v["successes"], 0);
+    assert_eq!(trials[0]["pose"], serde_json::json!([-5.0, 0.0, 0.0]));
+}
+
+#[test]
+fn eval_is_deterministic_under_noise_and_random_loss() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = ["eval", "--world", "curved", "--cap", "15", "--noise", "0.3", "--missing", "random:0.2", "--json"];
+    let a = ok(&args, dir.path());
+    assert_eq!(a, ok(&args, dir.path()));
+    // One thread gives the same as two.
+    let mut one = args.to_vec();
+    one.extend(["--threads", "1"]);
+    assert_eq!(a, ok(&one, dir.path()));
+}
+
+#[test]
+fn eval_of_a_robot_the_dropout_policy_holds_stopped_is_no_success() {
+    // Three of every five scans lost: the policy never sees the five fresh scans it needs to
+    // start, so the robot stands for the whole trial without a collision.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("one.poses"), "# x,y,theta_degrees\n-5,0,0\n").unwrap();
+    let args = [
+        "eval",
+        "--world",
+        "short",
+        "--poses",
+        "one.poses",
+        "--cap",
+        "70",
+        "--missing",
+        "newest3",
+        "--missing-in",
+        "stream",
+        "--dropout-policy",
+        "on",
+        "--json",
+    ];
+    let v = json(&args, dir.path());
+    let t = &v["trials"][0];
+    assert_eq!(v["trials"].as_array().unwrap().len(), 1);
+    assert_eq!((t["time_s"].as_f64(), t["collided"].as_bool()), (Some(70.0), Some(false)), "{t}");
+    assert_eq!(t["mean_speed_mps"], 0.0);
+    assert_eq!(t["success"], false);
+    // The same losses without the policy: the engine drives on.
+    let without = json(&args[..args.len() - 3].iter().chain(&["--json"]).copied().collect::<Vec<_>>(), dir.path());
+    assert!(without["trials"][0]["distance_m"].as_f64().unwrap() > 1.0, "{without}");
+}
+
+#[test]
+fn eval_window_cases_are_for_the_engine_alone_and_bad_input_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = mmae(&["eval", "--world", "short", "--missing", "oldest", "--dropout-policy", "on"], dir.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--missing-in stream"));
+    let out = mmae(&["eval", "--world", "short", "--missing", "sideways"], dir.path());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("middle3"));
+    let out = mmae(&["eval", "--world", "short", "--weights", "nothing.mmae"], dir.path());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nothing.mmae"));
+    std::fs::write(dir.path().join("bad.poses"), "1,2\n").unwrap();
+    let out = mmae(&["eval", "--world", "short", "--poses", "bad.poses"], dir.path());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.poses:1"));
+}
+
+#[test]
+fn eval_prints_a_table_and_draws_the_trajectories() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = ok(&["eval", "--world", "long", "--cap", "5", "--out", "plots"], dir.path());
+    assert!(text.contains("| pose") && text.contains("successes: 0 of 5"), "{text}");
+    let png = std::fs::read(dir.path().join("plots/long-smae.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+}
+
+#[test]
+fn eval_paper_writes_the_report_with_tables_plots_and_json() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("no-worlds")).unwrap();
+    let args = [
+        "eval",
+        "paper",
+        "--out",
+        "rep",
+        "--worlds",
+        "no-worlds",
+        "--cap",
+        "3",
+        "--long-run-hours",
+        "0.002",
+        "--max-poses",
+        "1",
+    ];
+    let text = ok(&args, dir.path());
+    let readme = std::fs::read_to_string(dir.path().join("rep/README.md")).unwrap();
+    for heading in ["## 1. Simple worlds", "### Long runs", "## 3. Laser noise", "## 4. Missing frames", "targets"] {
+        assert!(readme.contains(heading), "{heading} missing from\n{readme}");
+        assert!(text.contains(heading), "{heading} not printed");
+    }
+    assert!(readme.contains("complex world skipped"), "{readme}");
+    assert!(readme.contains("(paper 3)"), "Table 4's PGCI number beside ours");
+    assert!(dir.path().join("rep/plots/short-smae.png").exists());
+    assert!(dir.path().join("rep/plots/long-run-pgci.png").exists());
+    let results = std::fs::read_to_string(dir.path().join("rep/results.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&results).unwrap();
+    let groups = v["groups"].as_array().unwrap();
+    // Simple 3 worlds x 3 modes + 3 long runs + noise 4 x 3 in the short corridor + missing
+    // 6 cases x 3 ways x 4 models.
+    assert_eq!(groups.len(), 9 + 3 + 12 + 72);
+    assert!(groups.iter().all(|g| g["trials"].as_array().unwrap().len() == 1));
+    assert!(groups.iter().all(|g| g["successes"] == 0), "a 3 s cap passes nothing");
+    // The same results again.
+    ok(&args, dir.path());
+    assert_eq!(results, std::fs::read_to_string(dir.path().join("rep/results.json")).unwrap());
+}
+
+#[test]
+fn eval_paper_runs_the_complex_world_from_the_ten_poses() {
+    let Some(yaml) = complex_yaml() else {
+        eprintln!("skipped: the paper's complex world is not at ../shared/worlds/complex.yaml");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let worlds = yaml.parent().unwrap().to_str().unwrap().to_string();
+    let text = ok(&["eval", "paper", "--sections", "complex", "--worlds", &worlds, "--cap", "2"], dir.path());
+    assert!(text.contains("Table 2") && text.contains("(paper 6)"), "{text}");
+    let poses = std::fs::read_to_string(dir.path().join("report/complex.poses")).unwrap();
+    assert_eq!(poses.lines().filter(|l| !l.starts_with('#')).count(), 10);
+    // The written poses drive a single evaluation of the same map.
+    let v = json(
+        &["eval", "--world", yaml.to_str().unwrap(), "--poses", "report/complex.poses", "--cap", "2", "--json"],
+        dir.path(),
+    );
+    assert_eq!(v["trials"].as_array().unwrap().len(), 10);
+    assert_eq!(v["trials"][2]["pose"], serde_json::json!([16.0, -14.8, 180.0]));
+}
