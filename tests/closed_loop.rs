@@ -21,10 +21,9 @@ fn the_shipped_smae_drives_the_short_corridor_for_60_s_without_a_collision() {
         while let Some(c) = commands.receive().unwrap() {
             stamps.push((c.seq, c.stamp_ns));
         }
-        if let Some(end) = stack
-            .emulator
-            .wait_for(Duration::from_millis(100), |r| r["type"] == "status" && r["t_s"].as_f64().unwrap_or(0.0) >= t0 + 60.0)
-        {
+        if let Some(end) = stack.emulator.wait_for(Duration::from_millis(100), |r| {
+            r["type"] == "status" && r["t_s"].as_f64().unwrap_or(0.0) >= t0 + 60.0
+        }) {
             break end;
         }
         assert!(stack.emulator.last_status().unwrap()["t_s"].as_f64().unwrap() < t0 + 120.0, "{}", stack.logs());

@@ -81,7 +81,8 @@ fn a_killed_or_hung_controller_stops_the_motors_and_a_restarted_one_drives_again
     stack.controller.as_mut().unwrap().restart();
     recovers(&stack, "controller restarted");
 
-    let ms = stop_latency_ms(&mut stack, "SIGSTOP controller", |s| s.controller.as_ref().unwrap().signal(libc::SIGSTOP));
+    let ms =
+        stop_latency_ms(&mut stack, "SIGSTOP controller", |s| s.controller.as_ref().unwrap().signal(libc::SIGSTOP));
     assert!(ms <= BUDGET_MS, "SIGSTOP controller: {ms:.0} ms");
     std::thread::sleep(Duration::from_millis(500));
     stack.controller.as_ref().unwrap().signal(libc::SIGCONT);

@@ -64,7 +64,8 @@ fn record_stream() -> Vec<u8> {
     let stack = Stack::start("replay-record", &StackOptions::default());
     stack.wait_until_driving(Duration::from_secs(30));
     let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
-    let scans = mmae_ipc::open_scan(&node, &mmae_ipc::Services::new(&stack.prefix).unwrap()).unwrap().subscriber().unwrap();
+    let scans =
+        mmae_ipc::open_scan(&node, &mmae_ipc::Services::new(&stack.prefix).unwrap()).unwrap().subscriber().unwrap();
     let mut bytes = MAGIC.to_vec();
     let end = now_ns() + 30_000_000_000;
     while now_ns() < end {
@@ -112,7 +113,10 @@ fn replay(stream: &[(u64, LaserScan)], kernel: KernelChoice) -> String {
 fn kernels() -> Vec<(KernelChoice, &'static str)> {
     let mut v = vec![(KernelChoice::Portable, "portable")];
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("f16c") {
+    if std::is_x86_feature_detected!("avx2")
+        && std::is_x86_feature_detected!("fma")
+        && std::is_x86_feature_detected!("f16c")
+    {
         v.push((KernelChoice::Avx2, "avx2"));
     }
     v
@@ -136,8 +140,12 @@ fn replayed_scans_give_bit_identical_commands_and_match_the_golden_file() {
         }
         let golden = std::fs::read_to_string(&golden_path).unwrap_or_else(|e| panic!("{}: {e}", golden_path.display()));
         if first != golden {
-            let (i, (got, want)) =
-                first.lines().zip(golden.lines()).enumerate().find(|(_, (a, b))| a != b).unwrap_or((0, ("(length)", "(length)")));
+            let (i, (got, want)) = first
+                .lines()
+                .zip(golden.lines())
+                .enumerate()
+                .find(|(_, (a, b))| a != b)
+                .unwrap_or((0, ("(length)", "(length)")));
             panic!("{name}: tick {i} differs from {}: got {got:?}, golden {want:?}", golden_path.display());
         }
         // The stream drives: most ticks move the robot.

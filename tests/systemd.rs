@@ -108,7 +108,8 @@ fn the_shipped_configuration_files_are_the_documented_defaults() {
         assert!(out.status.success(), "{daemon} --print-config: {}", String::from_utf8_lossy(&out.stderr));
         let printed = String::from_utf8(out.stdout).unwrap();
         let shipped_path = systemd_dir().join("etc/mmae").join(file);
-        let shipped = std::fs::read_to_string(&shipped_path).unwrap_or_else(|e| panic!("{}: {e}", shipped_path.display()));
+        let shipped =
+            std::fs::read_to_string(&shipped_path).unwrap_or_else(|e| panic!("{}: {e}", shipped_path.display()));
         assert_eq!(
             shipped,
             printed,

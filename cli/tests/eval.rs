@@ -59,8 +59,8 @@ fn eval_is_deterministic_under_noise_and_random_loss() {
 
 #[test]
 fn eval_of_a_robot_the_dropout_policy_holds_stopped_is_no_success() {
-    // Three of every five scans lost: the policy never sees the five fresh scans it needs to
-    // start, so the robot stands for the whole trial without a collision.
+    // Three of every five scans lost: the window is never acceptable (more than two missing), so
+    // the policy never lets the robot start, and it stands for the whole trial.
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("one.poses"), "# x,y,theta_degrees\n-5,0,0\n").unwrap();
     let args = [
@@ -174,4 +174,22 @@ fn eval_paper_runs_the_complex_world_from_the_ten_poses() {
     );
     assert_eq!(v["trials"].as_array().unwrap().len(), 10);
     assert_eq!(v["trials"][2]["pose"], serde_json::json!([16.0, -14.8, 180.0]));
+}
+
+#[test]
+fn eval_with_the_confidence_measure_runs_it_and_refuses_a_bad_threshold() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = json(
+        &["eval", "--world", "short", "--mode", "smae", "--cap", "10", "--confidence", "0.0925", "--json"],
+        dir.path(),
+    );
+    assert_eq!(v["confidence_threshold"].as_f64().map(|t| (t * 1e4).round()), Some(925.0), "{v}");
+    assert_eq!(v["trials"].as_array().unwrap().len(), 5);
+    let out = mmae(&["eval", "--world", "short", "--confidence", "0", "--cap", "1"], dir.path());
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--confidence 0"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

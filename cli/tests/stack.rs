@@ -47,7 +47,9 @@ fn demo_drives_the_stack_and_writes_the_trajectory() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("time to collision: more than"), "{stdout}");
-    for f in ["trajectory.png", "trajectory.csv", "logs/controller.log", "logs/laser-driver.log", "logs/motor-bridge.log"] {
+    for f in
+        ["trajectory.png", "trajectory.csv", "logs/controller.log", "logs/laser-driver.log", "logs/motor-bridge.log"]
+    {
         assert!(dir.path().join(f).exists(), "{f} missing");
     }
     let csv = std::fs::read_to_string(dir.path().join("trajectory.csv")).unwrap();

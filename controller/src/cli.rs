@@ -3,13 +3,13 @@
 //! go missing. The binary `mmae-controller` is [`main`]; `mmae demo` runs the same code in a
 //! process of its own through [`main_from`].
 
-use anyhow::{Context, Result, bail};
-use clap::Parser;
-use iceoryx2::prelude::*;
 use crate::clock::MonotonicClock;
 use crate::config::ControllerConfig;
 use crate::core::ControllerCore;
 use crate::daemon::{Cycle, Daemon, Ports};
+use anyhow::{Context, Result, bail};
+use clap::Parser;
+use iceoryx2::prelude::*;
 use mmae_engine::{Confidence, Engine, EngineConfig, Limits, Mode, Precision};
 use mmae_ipc::Services;
 use sd_notify::NotifyState;

@@ -131,7 +131,9 @@ impl Link {
     /// Changes the serial line rate (after the device was told to switch); a no-op on TCP.
     pub fn set_baud_rate(&mut self, baud: u32) -> io::Result<()> {
         match &mut self.inner {
-            Inner::Serial(port) => port.set_baud_rate(baud).map_err(|e| io::Error::other(format!("setting {baud} baud: {e}"))),
+            Inner::Serial(port) => {
+                port.set_baud_rate(baud).map_err(|e| io::Error::other(format!("setting {baud} baud: {e}")))
+            }
             Inner::Tcp(_) => Ok(()),
         }
     }

@@ -131,8 +131,7 @@ pub use services::{Qos, Services, ServicesError, TopicNames};
 pub use status::{LifecycleState, NodeStatus};
 pub use topic::{
     EventCounts, Ipc, Message, PublishError, Publisher, RawPublisher, Sample, Subscriber, Topic, events, open_cmd_vel,
-    open_cmd_vel_executed,
-    open_odom, open_scan, open_status, publish, publish_scan,
+    open_cmd_vel_executed, open_odom, open_scan, open_status, publish, publish_scan,
 };
 
 pub(crate) use topic::bytes_of;

@@ -171,7 +171,8 @@ impl Emulator {
                 }
             }
         });
-        let daemon = Daemon { name: "emulator".into(), child: Some(child), log: log_path, program, args: args.to_vec() };
+        let daemon =
+            Daemon { name: "emulator".into(), child: Some(child), log: log_path, program, args: args.to_vec() };
         let mut e = Emulator { daemon, stdin, reports, arrivals, ready: Value::Null };
         e.ready = e.wait_for(Duration::from_secs(20), |r| r["type"] == "ready").expect("the emulator's ready report");
         e

@@ -114,10 +114,8 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
     // The controller ticks on an absolute schedule: tick k is due at start + k * 100 ms.
     let period_ns = 100_000_000f64;
     let (seq0, t0) = ticks[0];
-    let mut jitter_us: Vec<f64> = ticks
-        .iter()
-        .map(|&(seq, t)| ((t as f64 - t0 as f64) - (seq - seq0) as f64 * period_ns).abs() / 1e3)
-        .collect();
+    let mut jitter_us: Vec<f64> =
+        ticks.iter().map(|&(seq, t)| ((t as f64 - t0 as f64) - (seq - seq0) as f64 * period_ns).abs() / 1e3).collect();
     let span_s = (ticks.last().unwrap().1 - t0) as f64 / 1e9;
     let mean_period_ms = span_s * 1e3 / (ticks.last().unwrap().0 - seq0) as f64;
     let missed = (ticks.last().unwrap().0 - seq0 + 1) as usize - ticks.len();
@@ -126,7 +124,8 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
     let from_measurement = summary(&mut latency_measured_us);
     let delivery = summary(&mut delivery_us);
     if args.json {
-        let triple = |(p50, p99, max): (f64, f64, f64)| serde_json::json!({"p50_us": p50, "p99_us": p99, "max_us": max});
+        let triple =
+            |(p50, p99, max): (f64, f64, f64)| serde_json::json!({"p50_us": p50, "p99_us": p99, "max_us": max});
         println!(
             "{}",
             serde_json::json!({
@@ -138,7 +137,10 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
             })
         );
     } else {
-        println!("{} commands over {span_s:.1} s, mean period {mean_period_ms:.3} ms, {missed} not received", ticks.len());
+        println!(
+            "{} commands over {span_s:.1} s, mean period {mean_period_ms:.3} ms, {missed} not received",
+            ticks.len()
+        );
         println!("| measure | p50 (us) | p99 (us) | max (us) |");
         println!("|---|---:|---:|---:|");
         for (name, (p50, p99, max)) in [

@@ -212,7 +212,8 @@ fn drive(
         }
         for p in stack.iter_mut() {
             if let Ok(Some(status)) = p.child.try_wait() {
-                outcome.aborted = Some(format!("{} exited ({status}); see its log in {}", p.name, args.out.join("logs").display()));
+                outcome.aborted =
+                    Some(format!("{} exited ({status}); see its log in {}", p.name, args.out.join("logs").display()));
             }
         }
         if outcome.aborted.is_some() {
@@ -253,7 +254,8 @@ fn drive(
             continue;
         }
         let pose = &report["pose"];
-        let (x, y, deg) = (pose[0].as_f64().unwrap_or(0.0), pose[1].as_f64().unwrap_or(0.0), pose[2].as_f64().unwrap_or(0.0));
+        let (x, y, deg) =
+            (pose[0].as_f64().unwrap_or(0.0), pose[1].as_f64().unwrap_or(0.0), pose[2].as_f64().unwrap_or(0.0));
         let distance = report["distance_m"].as_f64().unwrap_or(0.0);
         let Some(t0) = moving_since else {
             distance_start = distance;
@@ -271,7 +273,10 @@ fn drive(
         if last_print.elapsed() >= Duration::from_millis(if terminal { 200 } else { 1000 }) {
             last_print = Instant::now();
             let (cmd, flags) = match &last_command {
-                Some(c) => (format!("{:+.2} m/s {:+.2} rad/s", c.linear_mps, c.angular_rps), cmd_flags::display(c.flags).to_string()),
+                Some(c) => (
+                    format!("{:+.2} m/s {:+.2} rad/s", c.linear_mps, c.angular_rps),
+                    cmd_flags::display(c.flags).to_string(),
+                ),
                 None => ("-".into(), "-".into()),
             };
             let line = format!(

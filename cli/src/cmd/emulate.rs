@@ -111,15 +111,24 @@ pub fn run(args: Args) -> Result<()> {
     if let Some(address) = ready["arcos_tcp"].as_str() {
         eprintln!("P3-DX (ARCOS over TCP) on {address}");
     }
-    eprintln!("world {} from ({:.2}, {:.2}, {:.1} deg); commands on stdin, reports on stdout", emulator.world().name, start.x, start.y, start.theta.to_degrees());
+    eprintln!(
+        "world {} from ({:.2}, {:.2}, {:.1} deg); commands on stdin, reports on stdout",
+        emulator.world().name,
+        start.x,
+        start.y,
+        start.theta.to_degrees()
+    );
 
     let stop = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(signal, Arc::clone(&stop)).context("installing the signal handler")?;
     }
     let control = runner::control_from_stdin().context("reading the control input")?;
-    let options =
-        RunOptions { status_period_s: args.status_period, duration_s: args.duration, stop_on_collision: args.stop_on_collision };
+    let options = RunOptions {
+        status_period_s: args.status_period,
+        duration_s: args.duration,
+        stop_on_collision: args.stop_on_collision,
+    };
     let mut stdout = std::io::stdout().lock();
     let summary = runner::run(&mut emulator, options, &MonotonicClock, &control, &stop, &mut stdout)
         .context("writing the reports")?;

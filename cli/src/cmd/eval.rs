@@ -141,6 +141,10 @@ struct SingleArgs {
     /// Number format of the engine's weights.
     #[arg(long, value_enum, default_value = "f32")]
     precision: PrecisionArg,
+    /// Turn the confidence measure on with this threshold (the laser reconstruction error
+    /// above which the speed is scaled down; `mmae calibrate` prints one for a model).
+    #[arg(long, value_name = "THRESHOLD")]
+    confidence: Option<f32>,
     /// Threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -178,6 +182,11 @@ fn run_single(args: SingleArgs) -> Result<()> {
     let dropout_policy = args.dropout_policy == OnOff::On;
     check_missing(missing, dropout_policy)?;
     check_trial_numbers(args.noise, args.cap)?;
+    if let Some(t) = args.confidence
+        && !(t.is_finite() && t > 0.0)
+    {
+        bail!("--confidence {t}: the threshold must be a positive reconstruction error");
+    }
     let weights = match &args.weights {
         Some(path) => path.clone(),
         None => find(Path::new(default_weights(mode)), "--weights FILE")?,
@@ -192,6 +201,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             model: &model,
             mode,
             precision: args.precision.precision(),
+            confidence: args.confidence,
             missing,
             dropout_policy,
             noise_sigma_m: args.noise,
@@ -223,6 +233,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             "mode": mode.name(),
             "weights": weights.display().to_string(),
             "precision": args.precision.precision().name(),
+            "confidence_threshold": args.confidence,
             "noise_sigma_m": args.noise,
             "missing": missing.label(),
             "dropout_policy": dropout_policy,

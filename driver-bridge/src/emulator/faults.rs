@@ -149,7 +149,10 @@ impl Fault {
     pub fn parse(words: &[&str]) -> Result<Fault, String> {
         let number = |w: Option<&&str>, what: &str| -> Result<f64, String> {
             let w = w.ok_or_else(|| format!("{what} needs a number"))?;
-            w.parse::<f64>().ok().filter(|v| v.is_finite() && *v >= 0.0).ok_or_else(|| format!("{what}: {w:?} is not a non-negative number"))
+            w.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .ok_or_else(|| format!("{what}: {w:?} is not a non-negative number"))
         };
         let switch = |w: Option<&&str>, what: &str| -> Result<bool, String> {
             match w.copied() {

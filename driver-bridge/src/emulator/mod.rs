@@ -217,8 +217,7 @@ impl Emulator {
             }
             None => None,
         };
-        let laser =
-            Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m.max(0.0), ..LaserConfig::default() });
+        let laser = Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m.max(0.0), ..LaserConfig::default() });
         Ok(Emulator {
             base: SimulatedBase::new(config.start),
             world: config.world,
@@ -352,7 +351,8 @@ impl Emulator {
         }
         if let Some(TcpServer { client: Some(client), .. }) = &mut self.arcos_tcp {
             let out = self.tcp_faults.from_device(bytes, now_s);
-            if !out.is_empty() && client.write_all(&out).is_err()
+            if !out.is_empty()
+                && client.write_all(&out).is_err()
                 && let Some(server) = &mut self.arcos_tcp
             {
                 server.client = None;
@@ -466,7 +466,8 @@ impl Emulator {
         let open = self.p3dx.is_open();
         if open != self.was_open {
             self.was_open = open;
-            reports.push(Report::Event(json!({"event": if open { "arcos_open" } else { "arcos_closed" }, "t_s": now_s})));
+            reports
+                .push(Report::Event(json!({"event": if open { "arcos_open" } else { "arcos_closed" }, "t_s": now_s})));
         }
     }
 
@@ -476,7 +477,9 @@ impl Emulator {
             Control::Status => Report::Status(self.status(now_s)),
             Control::Quit => Report::Reply(json!({"ok": true, "command": "quit"})),
             Control::Fault(device, fault) => match self.apply_fault(*device, *fault, now_s) {
-                Ok(()) => Report::Reply(json!({"ok": true, "command": format!("fault {} {fault}", device_name(*device))})),
+                Ok(()) => {
+                    Report::Reply(json!({"ok": true, "command": format!("fault {} {fault}", device_name(*device))}))
+                }
                 Err(e) => Report::Reply(json!({"ok": false, "error": e})),
             },
         }

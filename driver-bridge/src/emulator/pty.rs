@@ -123,7 +123,10 @@ impl PtyPort {
         if let Some(link) = &self.symlink {
             remove_symlink(link)?;
             std::os::unix::fs::symlink(&open.slave_path, link).map_err(|e| {
-                io::Error::new(e.kind(), format!("making {} a symlink to {}: {e}", link.display(), open.slave_path.display()))
+                io::Error::new(
+                    e.kind(),
+                    format!("making {} a symlink to {}: {e}", link.display(), open.slave_path.display()),
+                )
             })?;
         }
         self.open = Some(open);

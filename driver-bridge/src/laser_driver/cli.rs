@@ -7,11 +7,11 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
-use anyhow::{Context, Result};
-use clap::Parser;
 use crate::laser_driver::{IpcOutputs, LaserDriver, LaserDriverConfig, LinkConnector, Replay};
 use crate::link::Endpoint;
 use crate::lms200::Units;
+use anyhow::{Context, Result};
+use clap::Parser;
 use mmae_ipc::{MonotonicClock, Services};
 use sd_notify::NotifyState;
 use tracing_subscriber::EnvFilter;

@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
-use anyhow::{Context, Result};
-use clap::Parser;
 use crate::arcos::RobotModel;
 use crate::motor_bridge::{Bridge, BridgeConfig, Ports};
+use anyhow::{Context, Result};
+use clap::Parser;
 use mmae_ipc::Services;
 use mmae_ipc::clock::MonotonicClock;
 use sd_notify::NotifyState;

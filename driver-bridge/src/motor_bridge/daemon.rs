@@ -518,7 +518,13 @@ impl<'p, C: Clock> Bridge<'p, C> {
             Output::Nothing => None,
         };
         if let Some((linear_mps, angular_rps)) = sent {
-            self.publish_executed(now, decision, limited.linear_mps != decision.velocity().0 || limited.angular_rps != decision.velocity().1, linear_mps, angular_rps);
+            self.publish_executed(
+                now,
+                decision,
+                limited.linear_mps != decision.velocity().0 || limited.angular_rps != decision.velocity().1,
+                linear_mps,
+                angular_rps,
+            );
         }
     }
 

@@ -6,7 +6,7 @@ use super::missing::Missing;
 use indicatif::ProgressBar;
 use mmae_controller::config::ControllerConfig;
 use mmae_controller::core::ControllerCore;
-use mmae_engine::{Engine, EngineConfig, Limits, Mode, Precision};
+use mmae_engine::{Confidence, Engine, EngineConfig, Limits, Mode, Precision};
 use mmae_ipc::LaserScan;
 use mmae_sim::laser::RANGE_MAX_M;
 use mmae_sim::robot::{CONTROL_PERIOD_S, VelocityCommand};
@@ -16,15 +16,22 @@ use mmae_weights::Model;
 /// Control ticks between two progress updates (a shared bar is cheap, not free).
 const PROGRESS_EVERY: u64 = 100;
 
-/// The engine configuration the controller daemon builds from its default configuration.
-pub fn engine_config(mode: Mode, precision: Precision) -> EngineConfig {
+/// The engine configuration the controller daemon builds from its default configuration, with
+/// the confidence measure at `confidence` (its threshold) if given.
+pub fn engine_config(mode: Mode, precision: Precision, confidence: Option<f32>) -> EngineConfig {
     let c = ControllerConfig::default();
-    EngineConfig::new(mode).with_precision(precision).with_limits(Limits {
+    let config = EngineConfig::new(mode).with_precision(precision).with_limits(Limits {
         linear_min_mps: c.min_linear_mps,
         linear_max_mps: c.max_linear_mps,
         angular_max_rps: c.max_angular_rps,
         ..Limits::default()
-    })
+    });
+    match confidence {
+        Some(threshold) => {
+            config.with_confidence(Confidence { threshold, min_linear_scale: c.confidence_min_linear_scale })
+        }
+        None => config,
+    }
 }
 
 // One per trial and never moved while it runs, so the size of the variants does not matter.

@@ -264,6 +264,7 @@ pub fn run(args: Args) -> Result<()> {
                 model,
                 mode: s.controller.mode(),
                 precision: args.precision.precision(),
+                confidence: None,
                 missing: s.missing,
                 dropout_policy: s.dropout_policy,
                 noise_sigma_m: s.noise_sigma_m,

@@ -27,6 +27,9 @@ pub struct Job<'a> {
     pub mode: Mode,
     /// Number format of the engine's weights.
     pub precision: Precision,
+    /// Confidence threshold (laser reconstruction error) below which the speed is scaled
+    /// down; `None`: the confidence measure is off, as by default on the robot.
+    pub confidence: Option<f32>,
     /// Frames the controller does not get.
     pub missing: Missing,
     /// Run the robot's controller core with its dropout policy (else the engine alone).
@@ -55,7 +58,7 @@ pub fn trial_seed(seed: u64, index: usize) -> u64 {
 
 /// Runs one trial, counting its ticks on `progress`.
 pub fn run_job(job: &Job<'_>, progress: &ProgressBar) -> Result<TrialRecord> {
-    let config = engine_config(job.mode, job.precision);
+    let config = engine_config(job.mode, job.precision, job.confidence);
     let mut driver = Driver::new(job.model, config, job.missing, job.dropout_policy, progress)
         .map_err(|e| anyhow!("{} engine: {e}", job.mode.label()))?;
     let mut trial = TrialConfig::new(job.start);
