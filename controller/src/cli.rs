@@ -11,11 +11,9 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use iceoryx2::prelude::*;
 use mmae_engine::{Confidence, Engine, EngineConfig, Limits, Mode, Precision};
-use mmae_ipc::Services;
 use sd_notify::NotifyState;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -72,17 +70,9 @@ struct Args {
 const DEFAULT_CONFIG: &str = "/etc/mmae/controller.toml";
 
 fn load_config(args: &Args) -> Result<ControllerConfig> {
-    let path = match &args.config {
-        Some(p) => Some(p.clone()),
-        None => std::path::Path::new(DEFAULT_CONFIG).exists().then(|| PathBuf::from(DEFAULT_CONFIG)),
-    };
-    let mut config = match &path {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            ControllerConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))?
-        }
-        None => ControllerConfig::default(),
-    };
+    let mut config = mmae_ipc::daemon::load_config(args.config.as_deref(), DEFAULT_CONFIG, |text| {
+        ControllerConfig::from_toml(text).map_err(anyhow::Error::from)
+    })?;
     if let Some(prefix) = &args.service_prefix {
         config.service_prefix = prefix.clone();
     }
@@ -101,15 +91,8 @@ where
     T: Into<std::ffi::OsString> + Clone,
 {
     let args = Args::parse_from(args);
-    let _ = tracing_subscriber::fmt().with_target(false).with_writer(std::io::stderr).try_init();
-    match run(args) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e:#}");
-            let _ = sd_notify::notify(&[NotifyState::Status(&format!("failed: {e:#}"))]);
-            std::process::ExitCode::FAILURE
-        }
-    }
+    mmae_ipc::daemon::init_logging();
+    mmae_ipc::daemon::exit_code(run(args))
 }
 
 fn run(args: Args) -> Result<()> {
@@ -119,10 +102,7 @@ fn run(args: Args) -> Result<()> {
     }
     let config = load_config(&args)?;
     // SIGTERM and SIGINT only raise a flag; the loop publishes a stop and exits.
-    let terminate = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(signal, Arc::clone(&terminate)).context("installing the signal handler")?;
-    }
+    let terminate = mmae_ipc::daemon::stop_on_signals()?;
 
     let mode = match args.mode {
         ModeArg::Zci => Mode::Zci,
@@ -160,11 +140,7 @@ fn run(args: Args) -> Result<()> {
         tracing::info!("memory locked");
     }
 
-    let services = if config.service_prefix.is_empty() {
-        Services::production()
-    } else {
-        Services::new(&config.service_prefix).context("the service prefix")?
-    };
+    let services = mmae_ipc::daemon::services(&config.service_prefix).context("the service prefix")?;
     let ports = Ports::open(&services).context("opening the iceoryx2 services")?;
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)

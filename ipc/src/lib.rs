@@ -110,6 +110,8 @@
 
 pub mod clock;
 mod cmd_vel;
+#[cfg(feature = "daemon")]
+pub mod daemon;
 mod error;
 pub mod flags;
 mod odom;

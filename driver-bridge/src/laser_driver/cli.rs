@@ -1,10 +1,7 @@
 //! `mmae-laser-driver`: publishes the scans of a SICK LMS200 (or of a recorded data set) on
 //! `mmae/scan`, with a status report on `mmae/status` once a second.
 
-use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::path::PathBuf;
 use std::time::Duration;
 
 use crate::laser_driver::{IpcOutputs, LaserDriver, LaserDriverConfig, LinkConnector, Replay};
@@ -12,9 +9,8 @@ use crate::link::Endpoint;
 use crate::lms200::Units;
 use anyhow::{Context, Result};
 use clap::Parser;
-use mmae_ipc::{MonotonicClock, Services};
+use mmae_ipc::{MonotonicClock, daemon};
 use sd_notify::NotifyState;
-use tracing_subscriber::EnvFilter;
 
 /// Drives a SICK LMS200 laser scanner over its serial line and publishes every scan (181 ranges
 /// over 180 degrees, in metres) on iceoryx2, stamped with CLOCK_MONOTONIC.
@@ -61,17 +57,9 @@ struct Args {
 const DEFAULT_CONFIG: &str = "/etc/mmae/laser-driver.toml";
 
 fn load_config(args: &Args) -> Result<LaserDriverConfig> {
-    let path = match &args.config {
-        Some(p) => Some(p.clone()),
-        None => Path::new(DEFAULT_CONFIG).exists().then(|| PathBuf::from(DEFAULT_CONFIG)),
-    };
-    let mut config = match &path {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            LaserDriverConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))?
-        }
-        None => LaserDriverConfig::default(),
-    };
+    let mut config = daemon::load_config(args.config.as_deref(), DEFAULT_CONFIG, |text| {
+        LaserDriverConfig::from_toml(text).map_err(anyhow::Error::from)
+    })?;
     if let Some(port) = &args.port {
         config.port = port.clone();
     }
@@ -101,23 +89,8 @@ where
     T: Into<std::ffi::OsString> + Clone,
 {
     let args = Args::parse_from(args);
-    // RUST_LOG picks the level (info by default); colours only on a terminal, not in the journal.
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info"));
-    tracing_subscriber::fmt()
-        .with_target(false)
-        .with_env_filter(filter)
-        .with_ansi(std::io::stderr().is_terminal())
-        .with_writer(std::io::stderr)
-        .try_init()
-        .ok();
-    match run(args) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e:#}");
-            let _ = sd_notify::notify(&[NotifyState::Status(&format!("failed: {e:#}"))]);
-            std::process::ExitCode::FAILURE
-        }
-    }
+    daemon::init_logging();
+    daemon::exit_code(run(args))
 }
 
 fn run(args: Args) -> Result<()> {
@@ -127,16 +100,9 @@ fn run(args: Args) -> Result<()> {
     }
     let config = load_config(&args)?;
     // SIGTERM and SIGINT only raise a flag; the loop stops the scanner and exits.
-    let stop = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(signal, Arc::clone(&stop)).context("installing the signal handler")?;
-    }
+    let stop = daemon::stop_on_signals()?;
 
-    let services = if config.service_prefix.is_empty() {
-        Services::production()
-    } else {
-        Services::new(&config.service_prefix).context("the service prefix")?
-    };
+    let services = daemon::services(&config.service_prefix).context("the service prefix")?;
     let outputs = IpcOutputs::open(&services).map_err(anyhow::Error::msg).context("opening the iceoryx2 services")?;
     let _ = sd_notify::notify(&[NotifyState::Ready, NotifyState::Status("running, looking for the scanner")]);
 

@@ -1,16 +1,14 @@
 //! `mmae-motor-bridge`: drives a Pioneer P3-DX over ARCOS with the velocity commands of
 //! `mmae/cmd_vel`, and publishes its odometry on `mmae/odom`.
 
-use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
+use std::path::PathBuf;
 
 use crate::arcos::RobotModel;
 use crate::motor_bridge::{Bridge, BridgeConfig, Ports};
 use anyhow::{Context, Result};
 use clap::Parser;
-use mmae_ipc::Services;
 use mmae_ipc::clock::MonotonicClock;
+use mmae_ipc::daemon;
 use sd_notify::NotifyState;
 
 /// Connects to a Pioneer P3-DX (ARCOS firmware) on a serial port, or to MobileSim/AMRISim or
@@ -57,17 +55,9 @@ struct Args {
 const DEFAULT_CONFIG: &str = "/etc/mmae/motor-bridge.toml";
 
 fn load_config(args: &Args) -> Result<BridgeConfig> {
-    let path = match &args.config {
-        Some(p) => Some(p.clone()),
-        None => Path::new(DEFAULT_CONFIG).exists().then(|| PathBuf::from(DEFAULT_CONFIG)),
-    };
-    let mut config = match &path {
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            BridgeConfig::from_toml(&text).with_context(|| format!("in {}", p.display()))?
-        }
-        None => BridgeConfig::default(),
-    };
+    let mut config = daemon::load_config(args.config.as_deref(), DEFAULT_CONFIG, |text| {
+        BridgeConfig::from_toml(text).map_err(anyhow::Error::from)
+    })?;
     if let Some(port) = &args.port {
         config.port = port.clone();
     }
@@ -97,22 +87,8 @@ where
     T: Into<std::ffi::OsString> + Clone,
 {
     let args = Args::parse_from(args);
-    let _ = tracing_subscriber::fmt()
-        .with_target(false)
-        .with_writer(std::io::stderr)
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .try_init();
-    match run(args) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            tracing::error!("{e:#}");
-            let _ = sd_notify::notify(&[NotifyState::Status(&format!("failed: {e:#}"))]);
-            std::process::ExitCode::FAILURE
-        }
-    }
+    daemon::init_logging();
+    daemon::exit_code(run(args))
 }
 
 fn run(args: Args) -> Result<()> {
@@ -126,15 +102,8 @@ fn run(args: Args) -> Result<()> {
         tracing::info!("memory locked");
     }
     // SIGTERM and SIGINT only raise a flag; the loop stops and closes the robot, then exits.
-    let terminate = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(signal, Arc::clone(&terminate)).context("installing the signal handler")?;
-    }
-    let services = if config.service_prefix.is_empty() {
-        Services::production()
-    } else {
-        Services::new(&config.service_prefix).context("the service prefix")?
-    };
+    let terminate = daemon::stop_on_signals()?;
+    let services = daemon::services(&config.service_prefix).context("the service prefix")?;
     let ports = Ports::open(&services).context("opening the iceoryx2 services")?;
     let mut bridge = Bridge::new(config.clone(), &ports, MonotonicClock)?;
     tracing::info!(
