@@ -9,8 +9,8 @@ use crate::clock::Clock;
 use crate::core::{ControllerCore, TickResult};
 use iceoryx2::prelude::*;
 use mmae_ipc::{
-    LaserScan, LifecycleState, NodeStatus, Publisher, Services, Subscriber, VelocityCommand, node_names, open_cmd_vel,
-    open_scan, open_status, status_flags,
+    LaserScan, LifecycleState, NodeStatus, Publisher, Services, Subscriber, VelocityCommand, create_node, node_names,
+    open_cmd_vel, open_scan, open_status, status_flags,
 };
 use std::time::Duration;
 
@@ -47,11 +47,7 @@ impl Ports {
     /// Opens every service under `services`, with iceoryx2's own signal handling off (the
     /// daemon handles SIGTERM itself, so it can publish a stop first).
     pub fn open(services: &Services) -> Result<Self, DaemonError> {
-        let node = NodeBuilder::new()
-            .name(&NodeName::new(node_names::CONTROLLER).map_err(|e| DaemonError::Node(format!("{e:?}")))?)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| DaemonError::Node(format!("{e:?}")))?;
+        let node = create_node(Some(node_names::CONTROLLER)).map_err(|e| DaemonError::Node(e.to_string()))?;
         let scans = open_scan(&node, services)?.subscriber().map_err(|e| DaemonError::Port(e.to_string()))?;
         let commands = open_cmd_vel(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;
         let status = open_status(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;

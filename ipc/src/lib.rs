@@ -114,6 +114,7 @@ mod cmd_vel;
 pub mod daemon;
 mod error;
 pub mod flags;
+mod node;
 mod odom;
 pub mod realtime;
 mod scan;
@@ -127,6 +128,7 @@ pub use error::{
     ConnectionError, OpenError, PublisherError, ReceiveError, SendError, SubscriberError, UnknownValue, WaitError,
 };
 pub use flags::{FlagsDisplay, cmd_flags, odom_flags, scan_flags, status_flags};
+pub use node::{NodeError, create_node};
 pub use odom::Odometry;
 pub use scan::{LaserScan, ScanError};
 pub use services::{Qos, Services, ServicesError, TopicNames};

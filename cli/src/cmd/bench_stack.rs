@@ -6,7 +6,6 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use iceoryx2::prelude::*;
 use mmae_ipc::{Services, monotonic_now_ns, open_cmd_vel, open_scan};
 
 use crate::stack::{RemoveDir, start_daemon, start_emulator};
@@ -72,10 +71,7 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
     )?;
 
     let services = Services::new(&prefix)?;
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("creating the iceoryx2 node: {e:?}"))?;
+    let node = mmae_ipc::create_node(None)?;
     let scans = open_scan(&node, &services)?.subscriber()?;
     let commands = open_cmd_vel(&node, &services)?.subscriber()?;
 

@@ -9,7 +9,6 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use iceoryx2::prelude::*;
 use mmae_ipc::{Services, VelocityCommand, cmd_flags, open_cmd_vel};
 use mmae_sim::World;
 use mmae_sim::render::{RenderOptions, Track, render_png};
@@ -133,10 +132,7 @@ pub fn run(args: Args) -> Result<()> {
     );
 
     let services = Services::new(&prefix)?;
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("creating the iceoryx2 node: {e:?}"))?;
+    let node = mmae_ipc::create_node(None)?;
     let commands = open_cmd_vel(&node, &services)?.subscriber()?;
 
     let outcome = drive(&args, &reports, &commands, &mut stack, &interrupted);

@@ -16,7 +16,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use iceoryx2::prelude::*;
 use mmae_ipc::{LaserScan, Services, VelocityCommand, open_cmd_vel_executed, open_scan};
 use mmae_sim::dataset::{DatasetWriter, Frame, Header, SensorInfo};
 
@@ -86,10 +85,7 @@ pub fn run(out: &Path, duration_s: Option<f64>, service_prefix: Option<&str>) ->
     for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(signal, Arc::clone(&stop)).context("installing the signal handler")?;
     }
-    let node = NodeBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("creating the iceoryx2 node: {e:?}"))?;
+    let node = mmae_ipc::create_node(None)?;
     let scans = open_scan(&node, &services).context("opening mmae/scan")?.subscriber()?;
     let commands = open_cmd_vel_executed(&node, &services).context("opening mmae/cmd_vel_executed")?.subscriber()?;
 

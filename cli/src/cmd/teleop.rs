@@ -5,7 +5,6 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use iceoryx2::prelude::*;
 use mmae_ipc::{ControlMode, Services, VelocityCommand, monotonic_now_ns, node_names, open_cmd_vel};
 
 /// Drives the robot from the keyboard in a terminal: the velocity commands go out on the
@@ -195,11 +194,7 @@ pub fn run(args: Args) -> Result<()> {
         Some(prefix) => Services::new(prefix).context("the service prefix")?,
         None => Services::production(),
     };
-    let node = NodeBuilder::new()
-        .name(&NodeName::new(node_names::TELEOP).map_err(|e| anyhow::anyhow!("node name: {e:?}"))?)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| anyhow::anyhow!("creating the iceoryx2 node: {e:?}"))?;
+    let node = mmae_ipc::create_node(Some(node_names::TELEOP))?;
     let publisher =
         open_cmd_vel(&node, &services).context("opening mmae/cmd_vel")?.publisher().context("the command publisher")?;
     let mut teleop = Teleop::new(args.max_linear, args.max_angular, args.linear_step, args.angular_step);

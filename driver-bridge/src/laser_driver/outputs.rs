@@ -1,7 +1,7 @@
 //! Where scans and status reports go: iceoryx2 and systemd in the daemon, a recorder in tests.
 
 use iceoryx2::prelude::*;
-use mmae_ipc::{LaserScan, NodeStatus, Publisher, Services, node_names, open_scan, open_status};
+use mmae_ipc::{LaserScan, NodeStatus, Publisher, Services, create_node, node_names, open_scan, open_status};
 use sd_notify::NotifyState;
 use std::time::{Duration, Instant};
 
@@ -32,12 +32,7 @@ impl IpcOutputs {
     /// Opens the node (named [`node_names::LASER_DRIVER`], with iceoryx2's signal handling off:
     /// the daemon handles SIGTERM itself) and both publishers.
     pub fn open(services: &Services) -> Result<Self, String> {
-        let name = NodeName::new(node_names::LASER_DRIVER).map_err(|e| format!("node name: {e:?}"))?;
-        let node = NodeBuilder::new()
-            .name(&name)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| format!("cannot create the iceoryx2 node: {e:?}"))?;
+        let node = create_node(Some(node_names::LASER_DRIVER)).map_err(|e| e.to_string())?;
         let scans = open_scan(&node, services).map_err(|e| e.to_string())?.publisher().map_err(|e| e.to_string())?;
         let status = open_status(&node, services).map_err(|e| e.to_string())?.publisher().map_err(|e| e.to_string())?;
         Ok(Self { _node: node, scans, status, last_ping: None })

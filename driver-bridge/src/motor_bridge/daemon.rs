@@ -14,11 +14,11 @@ use std::time::Duration;
 use iceoryx2::config::Config as IoxConfig;
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::NodeView;
-use iceoryx2::prelude::{CallbackProgression, Node, NodeBuilder, NodeName, NodeState, SignalHandlingMode, ipc};
+use iceoryx2::prelude::{CallbackProgression, Node, NodeState, ipc};
 use mmae_ipc::clock::Clock;
 use mmae_ipc::{
     ControlMode, LifecycleState, NodeStatus, Odometry, Publisher, Services, Subscriber, VelocityCommand, cmd_flags,
-    node_names, open_cmd_vel, open_cmd_vel_executed, open_odom, open_status, status_flags,
+    create_node, node_names, open_cmd_vel, open_cmd_vel_executed, open_odom, open_status, status_flags,
 };
 use sd_notify::NotifyState;
 
@@ -75,11 +75,7 @@ impl Ports {
     /// Opens every service under `services`, with iceoryx2's signal handling off (the daemon
     /// handles SIGTERM itself, so it can stop and close the robot first).
     pub fn open(services: &Services) -> Result<Self, DaemonError> {
-        let node = NodeBuilder::new()
-            .name(&NodeName::new(node_names::MOTOR_BRIDGE).map_err(|e| DaemonError::Node(format!("{e:?}")))?)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| DaemonError::Node(format!("{e:?}")))?;
+        let node = create_node(Some(node_names::MOTOR_BRIDGE)).map_err(|e| DaemonError::Node(e.to_string()))?;
         let commands = open_cmd_vel(&node, services)?.subscriber().map_err(|e| DaemonError::Port(e.to_string()))?;
         let odometry = open_odom(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;
         let status = open_status(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;
