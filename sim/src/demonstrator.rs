@@ -11,9 +11,7 @@
 use crate::geometry::{Pose, wrap_angle};
 use crate::grid::Grid;
 use crate::planner::{Planner, PlannerConfig};
-use crate::robot::{
-    CONTROL_PERIOD_S, FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M, VelocityCommand, footprint_collides, integrate,
-};
+use crate::robot::{CONTROL_PERIOD_S, VelocityCommand, command_is_safe};
 use crate::world::{World, WorldKind};
 use glam::DVec2;
 use rand::{Rng, SeedableRng};
@@ -30,6 +28,8 @@ pub enum DemonstratorKind {
     Short,
     /// Random reachable goals anywhere in any map.
     General,
+    /// No goals: every command follows from the scan alone (see [`crate::reactive`]).
+    Reactive,
 }
 
 impl DemonstratorKind {
@@ -49,6 +49,7 @@ impl DemonstratorKind {
             Self::Endless => "endless",
             Self::Short => "short",
             Self::General => "general",
+            Self::Reactive => "reactive",
         }
     }
 }
@@ -64,6 +65,9 @@ pub enum DemonstratorError {
         /// The world's name.
         world: String,
     },
+    /// The reactive demonstrator drives by the scan and plans nothing.
+    #[error("the 'reactive' demonstrator plans no paths: it is driven by its scans (mmae_sim::record::drive)")]
+    NotPlanned,
     /// The start pose has no room to plan from.
     #[error("no free space to drive from the start pose ({x:.2}, {y:.2})")]
     NoRoom {
@@ -179,6 +183,7 @@ impl Demonstrator {
                 }
             }
             (DemonstratorKind::General, _) => GoalPolicy::RandomReachable { min_distance_m: 3.0 },
+            (DemonstratorKind::Reactive, _) => return Err(DemonstratorError::NotPlanned),
             (k, _) => return Err(DemonstratorError::NotACorridor { kind: k.name(), world: world.name.clone() }),
         };
         Self::with_policy(&world.grid, policy, DemonstratorConfig::default(), start, seed)
@@ -316,12 +321,36 @@ impl Demonstrator {
 
     /// Limits the change from the last command, then makes sure the command is safe.
     fn smooth_and_check(&mut self, grid: &Grid, pose: &Pose, desired: VelocityCommand) -> VelocityCommand {
-        let c = self.config;
-        let dv = c.linear_accel_mps2 * CONTROL_PERIOD_S;
-        let dw = c.angular_accel_rps2 * CONTROL_PERIOD_S;
+        let c = &self.config;
+        let shaping = CommandShaping {
+            linear_accel_mps2: c.linear_accel_mps2,
+            angular_accel_rps2: c.angular_accel_rps2,
+            safety_horizon_s: c.safety_horizon_s,
+            safety_margin_m: c.safety_margin_m,
+        };
+        self.last = shaping.apply(grid, pose, self.last, desired);
+        self.last
+    }
+}
+
+/// What every demonstrator does to a command before it goes out: limit its change from the last
+/// one, then fall back to slower or turning-only commands until one is safe.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct CommandShaping {
+    pub linear_accel_mps2: f64,
+    pub angular_accel_rps2: f64,
+    pub safety_horizon_s: f64,
+    pub safety_margin_m: f64,
+}
+
+impl CommandShaping {
+    /// The command to give after `last` when `desired` is wanted (a stop when nothing is safe).
+    pub fn apply(&self, grid: &Grid, pose: &Pose, last: VelocityCommand, desired: VelocityCommand) -> VelocityCommand {
+        let dv = self.linear_accel_mps2 * CONTROL_PERIOD_S;
+        let dw = self.angular_accel_rps2 * CONTROL_PERIOD_S;
         let smooth = VelocityCommand::new(
-            self.last.linear_mps + (desired.linear_mps - self.last.linear_mps).clamp(-dv, dv),
-            self.last.angular_rps + (desired.angular_rps - self.last.angular_rps).clamp(-dw, dw),
+            last.linear_mps + (desired.linear_mps - last.linear_mps).clamp(-dv, dv),
+            last.angular_rps + (desired.angular_rps - last.angular_rps).clamp(-dw, dw),
         );
         let candidates = [
             smooth,
@@ -329,30 +358,9 @@ impl Demonstrator {
             VelocityCommand::new(0.0, smooth.angular_rps),
             VelocityCommand::new(0.0, -smooth.angular_rps),
         ];
-        let chosen = candidates.into_iter().find(|cmd| self.is_safe(grid, pose, *cmd)).unwrap_or(VelocityCommand::STOP);
-        self.last = chosen;
-        chosen
-    }
-
-    /// Whether holding `cmd` for the safety horizon (and then stopping) keeps the enlarged
-    /// footprint off every wall.
-    fn is_safe(&self, grid: &Grid, pose: &Pose, cmd: VelocityCommand) -> bool {
-        let m = 2.0 * self.config.safety_margin_m;
-        let (mut l, mut w) = (FOOTPRINT_LENGTH_M + m, FOOTPRINT_WIDTH_M + m);
-        if footprint_collides(grid, pose, l, w) {
-            // Already inside the margin (a tight start pose): judge by the footprint itself.
-            (l, w) = (FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M);
-        }
-        let steps = (self.config.safety_horizon_s / CONTROL_PERIOD_S).ceil() as usize;
-        let mut p = *pose;
-        for _ in 0..steps {
-            for _ in 0..2 {
-                p = integrate(&p, cmd, CONTROL_PERIOD_S / 2.0);
-                if footprint_collides(grid, &p, l, w) {
-                    return false;
-                }
-            }
-        }
-        true
+        candidates
+            .into_iter()
+            .find(|cmd| command_is_safe(grid, pose, *cmd, self.safety_horizon_s, self.safety_margin_m))
+            .unwrap_or(VelocityCommand::STOP)
     }
 }

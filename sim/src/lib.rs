@@ -36,6 +36,7 @@ pub mod mapserver;
 pub mod npy;
 pub mod planner;
 pub mod poses;
+pub mod reactive;
 pub mod record;
 pub mod render;
 pub mod robot;

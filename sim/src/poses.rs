@@ -4,6 +4,27 @@
 use crate::geometry::Pose;
 use std::path::{Path, PathBuf};
 
+/// The paper's ten start poses in its complex world (Table 2), as `(x m, y m, heading
+/// degrees)` in the frame of `../shared/worlds/complex.yaml`. Pose 3 is (16, -14.8), the nearest
+/// point with 0.6 m clearance to the paper's (16, -14), which lies inside a wall of the bitmap.
+pub const PAPER_COMPLEX_POSES: [(f64, f64, f64); 10] = [
+    (0.0, 0.0, 45.0),
+    (-18.5, 0.0, 0.0),
+    (16.0, -14.8, 180.0),
+    (-3.0, 13.0, 180.0),
+    (15.0, 11.0, 135.0),
+    (-18.5, 0.0, -45.0),
+    (9.0, 2.0, 0.0),
+    (3.0, 18.0, -90.0),
+    (-11.0, 13.5, 0.0),
+    (-3.5, 7.5, 90.0),
+];
+
+/// [`PAPER_COMPLEX_POSES`] as poses.
+pub fn paper_complex_poses() -> Vec<Pose> {
+    PAPER_COMPLEX_POSES.iter().map(|&(x, y, deg)| Pose::from_degrees(x, y, deg)).collect()
+}
+
 /// Errors reading a pose list.
 #[derive(Debug, thiserror::Error)]
 pub enum PosesError {

@@ -4,7 +4,9 @@
 use crate::dataset::{DatasetWriteError, DatasetWriter, Frame, Header, SensorInfo};
 use crate::demonstrator::{Demonstrator, DemonstratorError, DemonstratorKind};
 use crate::geometry::Pose;
+use crate::grid::Grid;
 use crate::laser::{BEAMS, Laser, LaserConfig};
+use crate::reactive::ReactiveDriver;
 use crate::robot::{CONTROL_PERIOD_S, Robot, RobotConfig, VelocityCommand};
 use crate::world::World;
 use rand::SeedableRng;
@@ -98,6 +100,28 @@ pub enum RecordError {
     },
 }
 
+/// A demonstrator of any kind.
+enum Driver {
+    Planned(Box<Demonstrator>),
+    Reactive(Box<ReactiveDriver>),
+}
+
+impl Driver {
+    fn new(world: &World, kind: DemonstratorKind, start: &Pose, seed: u64) -> Result<Self, DemonstratorError> {
+        Ok(match kind {
+            DemonstratorKind::Reactive => Self::Reactive(Box::default()),
+            _ => Self::Planned(Box::new(Demonstrator::new(world, kind, start, seed)?)),
+        })
+    }
+
+    fn command(&mut self, ranges: &[f32; BEAMS], grid: &Grid, pose: &Pose) -> VelocityCommand {
+        match self {
+            Self::Planned(d) => d.command(grid, pose),
+            Self::Reactive(d) => d.command(ranges, grid, pose),
+        }
+    }
+}
+
 /// The start pose a recording uses in `world` when none is given.
 pub fn default_start(world: &World) -> Pose {
     world.start_poses.first().copied().unwrap_or_else(|| {
@@ -115,7 +139,7 @@ pub fn drive(
 ) -> Result<DriveSummary, RecordError> {
     let kind = config.demonstrator.unwrap_or_else(|| DemonstratorKind::for_world(world));
     let start = config.start.unwrap_or_else(|| default_start(world));
-    let mut demonstrator = Demonstrator::new(world, kind, &start, config.seed)?;
+    let mut demonstrator = Driver::new(world, kind, &start, config.seed)?;
     let laser = Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m, ..Default::default() });
     let mut noise_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x6e6f_6973_65);
     let mut robot = Robot::new(config.robot, start);
@@ -132,7 +156,7 @@ pub fn drive(
         let time_s = index as f64 * CONTROL_PERIOD_S;
         let pose = robot.pose();
         laser.scan_noisy(&world.grid, &pose, &mut noise_rng, &mut ranges);
-        let command = demonstrator.command(&world.grid, &pose);
+        let command = demonstrator.command(&ranges, &world.grid, &pose);
         let step = robot.step(&world.grid, command, CONTROL_PERIOD_S);
         if step.collided {
             let p = robot.pose();

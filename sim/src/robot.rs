@@ -188,6 +188,28 @@ pub fn integrate(pose: &Pose, vel: VelocityCommand, h: f64) -> Pose {
     Pose::new(pose.x + r * (theta2.sin() - theta.sin()), pose.y - r * (theta2.cos() - theta.cos()), wrap_angle(theta2))
 }
 
+/// Whether holding `cmd` for `horizon_s` (and then stopping) keeps the footprint, enlarged by
+/// `margin_m` on every side, off every wall. A robot already inside the margin (a tight start
+/// pose) is judged by the footprint itself.
+pub fn command_is_safe(grid: &Grid, pose: &Pose, cmd: VelocityCommand, horizon_s: f64, margin_m: f64) -> bool {
+    let m = 2.0 * margin_m;
+    let (mut l, mut w) = (FOOTPRINT_LENGTH_M + m, FOOTPRINT_WIDTH_M + m);
+    if footprint_collides(grid, pose, l, w) {
+        (l, w) = (FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M);
+    }
+    let steps = (horizon_s / CONTROL_PERIOD_S).ceil() as usize;
+    let mut p = *pose;
+    for _ in 0..steps {
+        for _ in 0..2 {
+            p = integrate(&p, cmd, CONTROL_PERIOD_S / 2.0);
+            if footprint_collides(grid, &p, l, w) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
 /// Whether a `length` x `width` rectangle centred on `pose` (long side along the heading)
 /// touches any occupied cell, boundaries included.
 pub fn footprint_collides(grid: &Grid, pose: &Pose, length: f64, width: f64) -> bool {

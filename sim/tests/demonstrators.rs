@@ -78,3 +78,113 @@ fn same_seed_same_drive() {
     };
     assert_eq!(collect(), collect());
 }
+
+/// The reactive demonstrator drives `world` from `start` for `duration_s`; returns the summary
+/// and the largest change of the commands between ticks.
+fn reactive(world: &World, start: Option<mmae_sim::Pose>, duration_s: f64) -> (record::DriveSummary, f64, f64) {
+    let config = RecordConfig {
+        duration_s,
+        seed: 1,
+        demonstrator: Some(DemonstratorKind::Reactive),
+        start,
+        ..Default::default()
+    };
+    let (mut last, mut max_dv, mut max_dw) = (None::<(f64, f64)>, 0.0f64, 0.0f64);
+    let summary = record::drive(world, &config, |tick| {
+        let (v, w) = (tick.command.linear_mps, tick.command.angular_rps);
+        if let Some((lv, lw)) = last {
+            max_dv = max_dv.max((v - lv).abs());
+            max_dw = max_dw.max((w - lw).abs());
+        }
+        last = Some((v, w));
+        Ok(true)
+    })
+    .unwrap_or_else(|e| panic!("{} from {start:?}: {e}", world.name));
+    (summary, max_dv, max_dw)
+}
+
+#[test]
+fn reactive_demonstrator_drives_the_corridors_and_turns_at_their_ends() {
+    for (name, min_distance_m) in [("short", 500.0), ("long", 1000.0), ("curved", 1400.0)] {
+        let world = World::resolve(name).unwrap();
+        let (summary, max_dv, max_dw) = reactive(&world, None, 3600.0);
+        assert_eq!(summary.ticks, 36_000);
+        assert!(summary.distance_m > min_distance_m, "{name}: drove {} m", summary.distance_m);
+        let (lo, hi) = summary.linear_range_mps;
+        assert!(lo >= 0.0 && hi <= 0.45 + 1e-9 && hi > 0.4, "{name}: linear {lo}..{hi}");
+        let (lo, hi) = summary.angular_range_rps;
+        assert!(lo >= -1.0 - 1e-9 && hi <= 1.0 + 1e-9, "{name}: angular {lo}..{hi}");
+        assert!(max_dv <= 0.05 + 1e-9 && max_dw <= 0.25 + 1e-9, "{name}: dv {max_dv} dw {max_dw}");
+    }
+    // In the short corridor it turns round at both ends: it is seen heading both ways.
+    let world = World::resolve("short").unwrap();
+    let config =
+        RecordConfig { duration_s: 600.0, demonstrator: Some(DemonstratorKind::Reactive), ..Default::default() };
+    let (mut east, mut west, mut max_x, mut min_x) = (0, 0, f64::MIN, f64::MAX);
+    record::drive(&world, &config, |t| {
+        if t.pose.theta.cos() > 0.9 {
+            east += 1
+        } else if t.pose.theta.cos() < -0.9 {
+            west += 1
+        }
+        max_x = max_x.max(t.pose.x);
+        min_x = min_x.min(t.pose.x);
+        Ok(true)
+    })
+    .unwrap();
+    assert!(east > 1000 && west > 1000, "east {east} west {west} ticks");
+    assert!(max_x > 5.0 && min_x < -5.0, "reached x {min_x}..{max_x} of -6.5..6.5");
+}
+
+#[test]
+fn reactive_demonstrator_gets_out_of_a_dead_end() {
+    // Facing the closed end of the short corridor, 0.8 m from it: it must turn round and drive
+    // away, not stall.
+    let world = World::resolve("short").unwrap();
+    let start = mmae_sim::Pose::new(5.7, 0.0, 0.0);
+    let config = RecordConfig {
+        duration_s: 30.0,
+        demonstrator: Some(DemonstratorKind::Reactive),
+        start: Some(start),
+        ..Default::default()
+    };
+    let mut min_x = f64::MAX;
+    record::drive(&world, &config, |t| {
+        min_x = min_x.min(t.pose.x);
+        Ok(true)
+    })
+    .unwrap();
+    assert!(min_x < 0.0, "still at x >= {min_x} after 30 s");
+}
+
+#[test]
+fn reactive_demonstrator_drives_a_generated_world_from_every_pose() {
+    let generated = mmae_sim::generate::generate(31, &Default::default());
+    let world = World {
+        name: "generated-31".into(),
+        kind: mmae_sim::world::WorldKind::Map,
+        grid: generated.grid,
+        start_poses: generated.start_poses,
+        source: None,
+    };
+    assert!(world.start_poses.len() >= 10);
+    for &start in &world.start_poses {
+        let (summary, _, _) = reactive(&world, Some(start), 300.0);
+        assert!(summary.distance_m > 60.0, "from {start:?}: drove {} m in 300 s", summary.distance_m);
+    }
+}
+
+#[test]
+fn reactive_demonstrator_drives_the_papers_complex_world_from_its_ten_poses() {
+    let yaml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/worlds/complex.yaml");
+    if !yaml.exists() {
+        eprintln!("skipped: the paper's complex world is not at {}", yaml.display());
+        return;
+    }
+    let world = World::load(&yaml).unwrap();
+    for start in mmae_sim::poses::paper_complex_poses() {
+        // No map knowledge goes into its choices, yet it drives every pose for 600 s.
+        let (summary, _, _) = reactive(&world, Some(start), 600.0);
+        assert!(summary.distance_m > 150.0, "from {start:?}: drove {} m in 600 s", summary.distance_m);
+    }
+}

@@ -18,6 +18,10 @@ enum Demonstrator {
     Short,
     /// Random reachable goals in any map, planned with clearance.
     General,
+    /// No goals and no map: every command follows from the scan (the most open direction
+    /// ahead, the middle of the open sector, speed by the room ahead), so a network that sees
+    /// only scans can learn it. Works in any map.
+    Reactive,
 }
 
 #[derive(Debug, clap::Args)]
@@ -81,6 +85,7 @@ pub fn run(args: Args) -> Result<()> {
             Demonstrator::Endless => DemonstratorKind::Endless,
             Demonstrator::Short => DemonstratorKind::Short,
             Demonstrator::General => DemonstratorKind::General,
+            Demonstrator::Reactive => DemonstratorKind::Reactive,
         }),
         noise_sigma_m: args.noise,
         robot: RobotConfig { dynamics: args.dynamics.then(ActuatorDynamics::default), ..Default::default() },

@@ -19,22 +19,6 @@ use mmae_weights::Model;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The paper's ten start poses in the complex world (x m, y m, heading degrees), from the table
-/// in `../shared/worlds/README.md`; used when no `complex.poses` lies beside the map. Pose 3 is
-/// the README's (16, -14.8), the nearest free point to the paper's (16, -14).
-const COMPLEX_POSES: [(f64, f64, f64); 10] = [
-    (0.0, 0.0, 45.0),
-    (-18.5, 0.0, 0.0),
-    (16.0, -14.8, 180.0),
-    (-3.0, 13.0, 180.0),
-    (15.0, 11.0, 135.0),
-    (-18.5, 0.0, -45.0),
-    (9.0, 2.0, 0.0),
-    (3.0, 18.0, -90.0),
-    (-11.0, 13.5, 0.0),
-    (-3.5, 7.5, 90.0),
-];
-
 /// Table 2: successes of 10 in the complex world, ZCI, PGCI, SMAE.
 const PAPER_COMPLEX: [usize; 3] = [3, 3, 6];
 /// Table 3: the best result of the noise experiment in the complex world, of 10.
@@ -427,11 +411,8 @@ fn complex_world(dir: Option<&Path>) -> Result<std::result::Result<(World, Vec<P
         return Ok(Err(format!("complex world skipped: {} is absent", yaml.display())));
     }
     let world = World::load(&yaml).with_context(|| format!("loading {}", yaml.display()))?;
-    let poses = if world.start_poses.is_empty() {
-        COMPLEX_POSES.iter().map(|&(x, y, deg)| Pose::from_degrees(x, y, deg)).collect()
-    } else {
-        world.start_poses.clone()
-    };
+    let poses =
+        if world.start_poses.is_empty() { mmae_sim::poses::paper_complex_poses() } else { world.start_poses.clone() };
     Ok(Ok((world, poses)))
 }
 
@@ -441,8 +422,9 @@ mod tests {
 
     #[test]
     fn the_ten_poses_are_the_readmes() {
-        assert_eq!(COMPLEX_POSES.len(), 10);
-        assert_eq!(COMPLEX_POSES[2], (16.0, -14.8, 180.0));
+        let poses = mmae_sim::poses::PAPER_COMPLEX_POSES;
+        assert_eq!(poses.len(), 10);
+        assert_eq!(poses[2], (16.0, -14.8, 180.0));
         assert_eq!(PAPER_COMPLEX.iter().sum::<usize>(), 12);
     }
 }

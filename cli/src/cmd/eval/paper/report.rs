@@ -2,8 +2,8 @@
 //! plots and every result as JSON.
 
 use super::{
-    Args, COMPLEX_POSES, Controller, Group, NOISE_SIGMAS_M, PAPER_COMPLEX, PAPER_MISSING, PAPER_NOISE_BEST, Results,
-    SIMPLE_WORLDS, Section,
+    Args, Controller, Group, NOISE_SIGMAS_M, PAPER_COMPLEX, PAPER_MISSING, PAPER_NOISE_BEST, Results, SIMPLE_WORLDS,
+    Section,
 };
 use crate::cmd::eval::missing::{Missing, MissingIn, case_title};
 use crate::cmd::eval::table::Table;
@@ -142,7 +142,7 @@ fn complex_table(r: &Results, md: &mut String) {
     let mut row = vec![String::new(), "successes".to_string()];
     row.extend(cols.iter().zip(PAPER_COMPLEX).map(|(g, p)| {
         g.map_or(String::new(), |g| {
-            let full = g.trials.len() == COMPLEX_POSES.len();
+            let full = g.trials.len() == mmae_sim::poses::PAPER_COMPLEX_POSES.len();
             successes_cell(g.successes(), g.trials.len(), full.then_some(p))
         })
     }));
