@@ -133,6 +133,8 @@ pub struct TrialOutcome {
     pub final_pose: Pose,
     /// The trajectory, one point per `trajectory_stride` ticks.
     pub trajectory: Vec<TrajectoryPoint>,
+    /// How often the commanded turn changed direction (see [`TurnReversals`]).
+    pub turn_reversals: u64,
 }
 
 impl TrialOutcome {
@@ -145,6 +147,46 @@ impl TrialOutcome {
     pub fn mean_speed_mps(&self) -> f64 {
         if self.time_s > 0.0 { self.distance_m / self.time_s } else { 0.0 }
     }
+
+    /// Turn reversals per minute of the trial: how much the controller zig-zags.
+    pub fn turn_reversals_per_min(&self) -> f64 {
+        if self.time_s > 0.0 { self.turn_reversals as f64 * 60.0 / self.time_s } else { 0.0 }
+    }
+}
+
+/// Counts zig-zag: how often the commanded turn changes from left to right or back. Turns
+/// slower than [`TurnReversals::DEADBAND_RPS`] count as straight, so noise around zero is no
+/// reversal; a reversal is a turn beyond the band one way after the last one beyond it the
+/// other way. A real P3-DX, whose motors lag the commands, zig-zags when they flip often.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TurnReversals {
+    last_side: i8,
+    count: u64,
+}
+
+impl TurnReversals {
+    /// Angular speeds within this band are straight driving, in rad/s.
+    pub const DEADBAND_RPS: f64 = 0.1;
+
+    /// Takes the next commanded angular velocity.
+    pub fn observe(&mut self, angular_rps: f64) {
+        let side = if angular_rps > Self::DEADBAND_RPS {
+            1
+        } else if angular_rps < -Self::DEADBAND_RPS {
+            -1
+        } else {
+            return;
+        };
+        if self.last_side == -side {
+            self.count += 1;
+        }
+        self.last_side = side;
+    }
+
+    /// Reversals so far.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
 }
 
 /// Runs one trial of `policy` in `grid`.
@@ -155,15 +197,17 @@ pub fn run_trial(grid: &Grid, policy: &mut dyn Policy, config: &TrialConfig) -> 
     // A separate stream, so that losing frames does not change the noise of the others.
     let mut loss_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x6d69_7373_696e_6721);
     let mut trajectory = Vec::new();
-    let outcome = |end, time_s, distance_m, robot: &Robot, mut trajectory: Vec<TrajectoryPoint>| {
-        let final_pose = robot.pose();
-        if trajectory.last().is_none_or(|p: &TrajectoryPoint| p.time_s < time_s) {
-            trajectory.push(TrajectoryPoint { time_s, pose: final_pose, ..Default::default() });
-        }
-        TrialOutcome { time_s, end, distance_m, final_pose, trajectory }
-    };
+    let mut reversals = TurnReversals::default();
+    let outcome =
+        |end, time_s, distance_m, robot: &Robot, mut trajectory: Vec<TrajectoryPoint>, reversals: TurnReversals| {
+            let final_pose = robot.pose();
+            if trajectory.last().is_none_or(|p: &TrajectoryPoint| p.time_s < time_s) {
+                trajectory.push(TrajectoryPoint { time_s, pose: final_pose, ..Default::default() });
+            }
+            TrialOutcome { time_s, end, distance_m, final_pose, trajectory, turn_reversals: reversals.count() }
+        };
     if robot.in_collision(grid) {
-        return outcome(TrialEnd::StartInCollision, 0.0, 0.0, &robot, trajectory);
+        return outcome(TrialEnd::StartInCollision, 0.0, 0.0, &robot, trajectory, reversals);
     }
 
     // Ring of the last WINDOW scans; `present[k]` says whether slot k arrived.
@@ -198,6 +242,7 @@ pub fn run_trial(grid: &Grid, policy: &mut dyn Policy, config: &TrialConfig) -> 
         if !(cmd.linear_mps.is_finite() && cmd.angular_rps.is_finite()) {
             cmd = VelocityCommand::STOP;
         }
+        reversals.observe(cmd.angular_rps);
         let pose = robot.pose();
         let step = robot.step(grid, cmd, CONTROL_PERIOD_S);
         distance += step.distance_m;
@@ -205,10 +250,10 @@ pub fn run_trial(grid: &Grid, policy: &mut dyn Policy, config: &TrialConfig) -> 
             trajectory.push(TrajectoryPoint { time_s, pose, linear_mps: cmd.linear_mps, angular_rps: cmd.angular_rps });
         }
         if step.collided {
-            return outcome(TrialEnd::Collision, time_s + CONTROL_PERIOD_S, distance, &robot, trajectory);
+            return outcome(TrialEnd::Collision, time_s + CONTROL_PERIOD_S, distance, &robot, trajectory, reversals);
         }
     }
-    outcome(TrialEnd::Cap, ticks as f64 * CONTROL_PERIOD_S, distance, &robot, trajectory)
+    outcome(TrialEnd::Cap, ticks as f64 * CONTROL_PERIOD_S, distance, &robot, trajectory, reversals)
 }
 
 #[cfg(test)]
@@ -276,6 +321,29 @@ mod tests {
                 assert!(!random[k].1[3]);
             }
         }
+    }
+
+    #[test]
+    fn turn_reversals_count_flips_beyond_the_band() {
+        let mut r = TurnReversals::default();
+        // Noise around zero, then left, straight, right (1), right, left (2), straight, left.
+        for w in [0.05, -0.08, 0.5, 0.0, -0.3, -0.2, 0.2, 0.0, 0.4] {
+            r.observe(w);
+        }
+        assert_eq!(r.count(), 2);
+
+        // A controller that flips its turn every tick for 6 s: 59 reversals, 590 a minute.
+        let world = World::builtin("short").unwrap();
+        let mut tick = 0;
+        let mut policy = |_: &Observation<'_>| {
+            tick += 1;
+            VelocityCommand::new(0.0, if tick % 2 == 0 { 0.5 } else { -0.5 })
+        };
+        let mut config = TrialConfig::new(Pose::new(0.0, 0.0, 0.0));
+        config.cap_s = 6.0;
+        let out = run_trial(&world.grid, &mut policy, &config);
+        assert_eq!(out.turn_reversals, 59);
+        assert!((out.turn_reversals_per_min() - 590.0).abs() < 1e-9);
     }
 
     #[test]

@@ -59,11 +59,11 @@ enum Sub {
 /// How the model is run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum ModeArg {
-    /// MMAE, command input all zero (default weights: weights/mmae.mmae).
+    /// MMAE, command input all zero (default weights: weights/reactive/mmae.mmae).
     Zci,
-    /// MMAE, the four previously generated commands fed back (default weights: weights/mmae.mmae).
+    /// MMAE, the four previously generated commands fed back (default weights: weights/reactive/mmae.mmae).
     Pgci,
-    /// The sensor-only autoencoder (default weights: weights/smae.mmae).
+    /// The sensor-only autoencoder (default weights: weights/reactive/smae.mmae).
     Smae,
 }
 
@@ -113,7 +113,8 @@ struct SingleArgs {
     /// How the model is run.
     #[arg(long, value_enum, default_value = "smae")]
     mode: ModeArg,
-    /// Weights file [default: weights/smae.mmae for smae, weights/mmae.mmae for zci and pgci].
+    /// Weights file [default: the shipped weights/reactive/smae.mmae for smae,
+    /// weights/reactive/mmae.mmae for zci and pgci].
     #[arg(long)]
     weights: Option<PathBuf>,
     /// Laser range noise, standard deviation in metres.
@@ -132,6 +133,11 @@ struct SingleArgs {
     /// missing scans, resumes after five fresh ones); off runs the engine alone, as the paper.
     #[arg(long, value_enum, default_value = "off")]
     dropout_policy: OnOff,
+    /// Simulate the P3-DX's actuator dynamics in the trials: the firmware's accelerations
+    /// (0.3 m/s², 100 °/s²) and one tick of command latency, as on the real robot, where a
+    /// controller that flips its turns zig-zags.
+    #[arg(long)]
+    dynamics: bool,
     /// Simulated seconds after which a trial stops.
     #[arg(long, default_value_t = 600.0)]
     cap: f64,
@@ -205,6 +211,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             missing,
             dropout_policy,
             noise_sigma_m: args.noise,
+            dynamics: args.dynamics,
             cap_s: args.cap,
             start,
             seed: trial_seed(args.seed, k),
@@ -235,6 +242,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             "precision": args.precision.precision().name(),
             "confidence_threshold": args.confidence,
             "noise_sigma_m": args.noise,
+            "dynamics": args.dynamics,
             "missing": missing.label(),
             "dropout_policy": dropout_policy,
             "cap_s": args.cap,
@@ -247,7 +255,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
         return Ok(());
     }
     println!(
-        "{} in {}, {} ({}), noise {} m, missing {}, {}, cap {} s",
+        "{} in {}, {} ({}), noise {} m, missing {}, {}{}, cap {} s",
         mode.label(),
         world.name,
         weights.display(),
@@ -255,10 +263,12 @@ fn run_single(args: SingleArgs) -> Result<()> {
         args.noise,
         missing.label(),
         if dropout_policy { "controller core with the dropout policy" } else { "engine alone" },
+        if args.dynamics { ", actuator dynamics" } else { "" },
         args.cap
     );
     let mut table =
-        Table::new(["#", "pose", "time s", "end", "distance m", "mean speed m/s", "success"]).left_aligned(2);
+        Table::new(["#", "pose", "time s", "end", "distance m", "mean speed m/s", "turn reversals/min", "success"])
+            .left_aligned(2);
     for (k, t) in trials.iter().enumerate() {
         table.row([
             (k + 1).to_string(),
@@ -267,6 +277,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             trial::end_name(t.end).to_string(),
             format!("{:.1}", t.distance_m),
             format!("{:.3}", t.mean_speed_mps),
+            format!("{:.1}", t.turn_reversals_per_min),
             if t.success { "yes" } else { "no" }.to_string(),
         ]);
     }
@@ -300,8 +311,8 @@ fn check_trial_numbers(noise: f64, cap: f64) -> Result<()> {
 /// The weights a mode runs by default.
 fn default_weights(mode: Mode) -> &'static str {
     match mode {
-        Mode::Zci | Mode::Pgci => "weights/mmae.mmae",
-        Mode::Smae => "weights/smae.mmae",
+        Mode::Zci | Mode::Pgci => "weights/reactive/mmae.mmae",
+        Mode::Smae => "weights/reactive/smae.mmae",
     }
 }
 

@@ -10,6 +10,7 @@ use super::trial::TrialRecord;
 use anyhow::{Result, anyhow};
 use indicatif::ProgressBar;
 use mmae_engine::{Mode, Precision};
+use mmae_sim::robot::ActuatorDynamics;
 use mmae_sim::trial::{TrialConfig, run_trial};
 use mmae_sim::{Grid, Pose};
 use mmae_weights::Model;
@@ -36,6 +37,8 @@ pub struct Job<'a> {
     pub dropout_policy: bool,
     /// Laser range noise, standard deviation in metres.
     pub noise_sigma_m: f64,
+    /// Simulate the P3-DX's actuator dynamics (acceleration limits, one tick of latency).
+    pub dynamics: bool,
     /// Simulated time after which the trial stops, in seconds.
     pub cap_s: f64,
     /// Start pose.
@@ -67,6 +70,7 @@ pub fn run_job(job: &Job<'_>, progress: &ProgressBar) -> Result<TrialRecord> {
     trial.missing = job.missing.sim_frames();
     trial.seed = job.seed;
     trial.trajectory_stride = job.trajectory_stride;
+    trial.robot.dynamics = job.dynamics.then(ActuatorDynamics::default);
     let outcome = run_trial(job.grid, &mut driver, &trial);
     // A trial that ended early still counts as its whole cap on the bar.
     progress.inc(ticks_of(job.cap_s).saturating_sub(driver.reported()));

@@ -33,6 +33,8 @@ pub struct TrialRecord {
     pub mean_speed_mps: f64,
     /// By [`is_success`].
     pub success: bool,
+    /// How often a minute the commanded turn changed direction (zig-zag).
+    pub turn_reversals_per_min: f64,
     /// The path, thinned (empty when not kept).
     pub trajectory: Vec<TrajectoryPoint>,
 }
@@ -48,6 +50,7 @@ impl TrialRecord {
             distance_m: outcome.distance_m,
             mean_speed_mps,
             success: is_success(outcome.time_s, mean_speed_mps),
+            turn_reversals_per_min: outcome.turn_reversals_per_min(),
             trajectory: outcome.trajectory,
         }
     }
@@ -67,6 +70,7 @@ impl TrialRecord {
             "distance_m": self.distance_m,
             "mean_speed_mps": self.mean_speed_mps,
             "success": self.success,
+            "turn_reversals_per_min": self.turn_reversals_per_min,
         })
     }
 }
