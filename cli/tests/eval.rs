@@ -146,8 +146,10 @@ fn eval_paper_writes_the_report_with_tables_plots_and_json() {
     let v: serde_json::Value = serde_json::from_str(&results).unwrap();
     let groups = v["groups"].as_array().unwrap();
     // Simple 3 worlds x 3 modes + 3 long runs + noise 4 x 3 in the short corridor + missing
-    // 6 cases x 3 ways x 4 models.
-    assert_eq!(groups.len(), 9 + 3 + 12 + 72);
+    // 6 cases x 3 ways x 4 models + the levers' frame-dropout rows, 6 cases x 4 models (their
+    // complex-world rows need the complex world).
+    assert_eq!(groups.len(), 9 + 3 + 12 + 72 + 24);
+    assert!(readme.contains("## 5. Levers"), "{readme}");
     assert!(groups.iter().all(|g| g["trials"].as_array().unwrap().len() == 1));
     assert!(groups.iter().all(|g| g["successes"] == 0), "a 3 s cap passes nothing");
     // The same results again.
@@ -192,4 +194,58 @@ fn eval_with_the_confidence_measure_runs_it_and_refuses_a_bad_threshold() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+#[test]
+fn eval_paper_levers_compare_each_lever_with_the_papers_recipe() {
+    let Some(yaml) = complex_yaml() else {
+        eprintln!("skipped: the paper's complex world is not at ../shared/worlds/complex.yaml");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let worlds = yaml.parent().unwrap().to_str().unwrap().to_string();
+    // One lever model present (any SMAE serves), the other absent.
+    std::fs::create_dir(dir.path().join("levers")).unwrap();
+    let paper_smae = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/smae.mmae");
+    std::fs::copy(&paper_smae, dir.path().join("levers/smae-general.mmae")).unwrap();
+    let args = [
+        "eval",
+        "paper",
+        "--sections",
+        "levers",
+        "--worlds",
+        &worlds,
+        "--levers-dir",
+        "levers",
+        "--cap",
+        "3",
+        "--max-poses",
+        "2",
+    ];
+    let text = ok(&args, dir.path());
+    assert!(text.contains("## 5. Levers"), "{text}");
+    for row in [
+        "paper's recipe",
+        "the general demonstrator in generated worlds",
+        "the reactive demonstrator in generated worlds (shipped)",
+        "confidence measure (threshold 0.",
+        "actuator dynamics in the trials, shipped",
+        "frame-dropout model: the paper's missing-frame cases, shipped",
+    ] {
+        assert!(text.contains(row), "no row '{row}' in\n{text}");
+    }
+    let readme = std::fs::read_to_string(dir.path().join("report/README.md")).unwrap();
+    assert!(readme.contains("smae-dynamics.mmae is absent"), "the skipped lever is named: {readme}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report/results.json")).unwrap()).unwrap();
+    let levers: Vec<&serde_json::Value> =
+        v["groups"].as_array().unwrap().iter().filter(|g| g["section"] == "levers").collect();
+    // Complex world: paper 3 + general 1 + shipped 3 + confidence 2 + dynamics 2; missing
+    // frames: 6 cases x 4 models.
+    assert_eq!(levers.len(), 11 + 24);
+    let confident: Vec<f64> = levers.iter().filter_map(|g| g["confidence_threshold"].as_f64()).collect();
+    assert_eq!(confident.len(), 2);
+    assert!(confident.iter().all(|t| *t > 0.0 && *t < 1.0), "{confident:?}");
+    assert_eq!(levers.iter().filter(|g| g["dynamics"] == true).count(), 2);
+    assert!(levers.iter().all(|g| g["trials"][0]["turn_reversals_per_min"].as_f64().is_some()));
 }

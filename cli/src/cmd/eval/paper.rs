@@ -5,6 +5,7 @@
 //! best result under laser noise (Table 3) and its successes of 6 missing-frame cases (Table 4);
 //! the complex world and its ten poses are described in `../shared/worlds/README.md`.
 
+mod levers;
 mod report;
 
 use super::missing::{Missing, MissingIn};
@@ -44,6 +45,8 @@ pub enum Section {
     Noise,
     /// Missing frames in the short corridor.
     Missing,
+    /// The levers beyond the paper's recipe, against it.
+    Levers,
 }
 
 #[derive(Debug, clap::Args)]
@@ -56,10 +59,19 @@ pub struct Args {
     /// complex-world experiments are skipped.
     #[arg(long)]
     worlds: Option<PathBuf>,
-    /// Folder of the weights: mmae.mmae, smae.mmae and smae-frame-dropout.mmae [default:
-    /// weights, from here or from the workspace].
+    /// Folder of the models under test: mmae.mmae, smae.mmae and smae-frame-dropout.mmae
+    /// [default: weights/reactive, the shipped models, from here or from the workspace].
     #[arg(long)]
     weights_dir: Option<PathBuf>,
+    /// Folder of the paper's recipe, the levers' baseline: mmae.mmae, smae.mmae and
+    /// smae-frame-dropout.mmae [default: weights].
+    #[arg(long)]
+    baseline_dir: Option<PathBuf>,
+    /// Folder of the lever models smae-general.mmae and smae-dynamics.mmae, as
+    /// weights/train-levers.sh writes them [default: trained/levers]; rows whose file is absent
+    /// are skipped with a note.
+    #[arg(long)]
+    levers_dir: Option<PathBuf>,
     /// Simulated seconds after which a trial stops (the paper: 600).
     #[arg(long, default_value_t = 600.0)]
     cap: f64,
@@ -70,7 +82,7 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     max_poses: usize,
     /// Sections to run.
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "simple,complex,noise,missing")]
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "simple,complex,noise,missing,levers")]
     sections: Vec<Section>,
     /// Seed of the laser noise; every trial's seed derives from it and its pose's place.
     #[arg(long, default_value_t = 0)]
@@ -175,6 +187,8 @@ struct Setting {
     plot: bool,
     /// Set for the long runs.
     long_run: bool,
+    /// Set for the levers: the model, confidence and dynamics the row runs.
+    lever: Option<levers::LeverRun>,
 }
 
 /// A setting's trials, in pose order.
@@ -215,14 +229,14 @@ pub fn run(args: Args) -> Result<()> {
     }
     let weights_dir = match &args.weights_dir {
         Some(d) => d.clone(),
-        None => find(Path::new("weights"), "--weights-dir DIR")?,
+        None => find(Path::new("weights/reactive"), "--weights-dir DIR")?,
     };
     let models = Models::load(&weights_dir)?;
     let wants = |s: Section| args.sections.contains(&s);
 
     let mut worlds: Vec<World> = SIMPLE_WORLDS.iter().map(|n| World::builtin(n).expect("built-in world")).collect();
     let mut notes = Vec::new();
-    let complex_poses = if wants(Section::Complex) || wants(Section::Noise) {
+    let complex_poses = if wants(Section::Complex) || wants(Section::Noise) || wants(Section::Levers) {
         match complex_world(args.worlds.as_deref())? {
             Ok((world, poses)) => {
                 worlds.push(world);
@@ -237,21 +251,41 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         None
     };
-    let settings = plan(&args, &worlds, complex_poses.as_deref());
+    let mut settings = plan(&args, &worlds, complex_poses.as_deref());
+    let mut lever_models = levers::LeverModels::default();
+    if wants(Section::Levers) {
+        let baseline = match &args.baseline_dir {
+            Some(d) => d.clone(),
+            None => find(Path::new("weights"), "--baseline-dir DIR")?,
+        };
+        let levers_dir = match &args.levers_dir {
+            Some(d) => d.clone(),
+            None => find(Path::new("trained/levers"), "--levers-dir DIR").unwrap_or_else(|_| "trained/levers".into()),
+        };
+        let dirs = levers::Dirs { baseline: &baseline, shipped: &weights_dir, levers: &levers_dir };
+        let complex = complex_poses.as_ref().map(|p| (worlds.len() - 1, limit_poses(&args, p)));
+        let base = Setting { section: Section::Levers, cap_s: args.cap, ..Setting::default_for(&args) };
+        settings.extend(levers::plan(&base, &worlds, complex, &dirs, &mut lever_models, &mut notes)?);
+    }
     let jobs: Vec<Job<'_>> = settings
         .iter()
         .flat_map(|s| {
             let stride = if s.plot { trajectory_stride(s.cap_s) } else { 0 };
-            let (grid, model) = (&worlds[s.world].grid, models.of(s.controller));
+            let grid = &worlds[s.world].grid;
+            let model = match &s.lever {
+                Some(l) => &lever_models.models[l.model].model,
+                None => models.of(s.controller),
+            };
             s.poses.iter().enumerate().map(move |(k, &start)| Job {
                 grid,
                 model,
                 mode: s.controller.mode(),
                 precision: args.precision.precision(),
-                confidence: None,
+                confidence: s.lever.as_ref().and_then(|l| l.confidence),
                 missing: s.missing,
                 dropout_policy: s.dropout_policy,
                 noise_sigma_m: s.noise_sigma_m,
+                dynamics: s.lever.as_ref().is_some_and(|l| l.dynamics),
                 cap_s: s.cap_s,
                 start,
                 seed: trial_seed(args.seed, k),
@@ -280,7 +314,7 @@ pub fn run(args: Args) -> Result<()> {
         let path = args.out.join("complex.poses");
         std::fs::write(&path, mmae_sim::poses::format(poses)).with_context(|| format!("writing {}", path.display()))?;
     }
-    let json = report::results_json(&results, &args, &models.dir);
+    let json = report::results_json(&results, &args, &models.dir, &lever_models);
     let json_path = args.out.join("results.json");
     std::fs::write(&json_path, format!("{json:#}\n")).with_context(|| format!("writing {}", json_path.display()))?;
     let tables = report::tables_markdown(&results, &notes);
@@ -302,23 +336,9 @@ pub fn run(args: Args) -> Result<()> {
 /// `worlds`.
 fn plan(args: &Args, worlds: &[World], complex_poses: Option<&[Pose]>) -> Vec<Setting> {
     let wants = |s: Section| args.sections.contains(&s);
-    let limit = |poses: &[Pose]| -> Vec<Pose> {
-        let n = if args.max_poses == 0 { poses.len() } else { args.max_poses.min(poses.len()) };
-        poses[..n].to_vec()
-    };
+    let limit = |poses: &[Pose]| limit_poses(args, poses);
     let complex = worlds.len() - 1;
-    let base = Setting {
-        section: Section::Simple,
-        world: SHORT,
-        controller: Controller::Smae,
-        noise_sigma_m: 0.0,
-        missing: Missing::None,
-        dropout_policy: false,
-        cap_s: args.cap,
-        poses: Vec::new(),
-        plot: false,
-        long_run: false,
-    };
+    let base = Setting::default_for(args);
 
     let mut settings = Vec::new();
     if wants(Section::Simple) {
@@ -395,6 +415,31 @@ fn plan(args: &Args, worlds: &[World], complex_poses: Option<&[Pose]>) -> Vec<Se
     }
 
     settings
+}
+
+/// The first `--max-poses` of `poses` (all of them for 0).
+fn limit_poses(args: &Args, poses: &[Pose]) -> Vec<Pose> {
+    let n = if args.max_poses == 0 { poses.len() } else { args.max_poses.min(poses.len()) };
+    poses[..n].to_vec()
+}
+
+impl Setting {
+    /// The SMAE in the short corridor, nothing missing, at the run's cap, no poses yet.
+    fn default_for(args: &Args) -> Self {
+        Self {
+            section: Section::Simple,
+            world: SHORT,
+            controller: Controller::Smae,
+            noise_sigma_m: 0.0,
+            missing: Missing::None,
+            dropout_policy: false,
+            cap_s: args.cap,
+            poses: Vec::new(),
+            plot: false,
+            long_run: false,
+            lever: None,
+        }
+    }
 }
 
 /// The complex world and its poses, or why it is not there.

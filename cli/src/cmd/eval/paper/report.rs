@@ -57,6 +57,7 @@ pub(super) fn tables_markdown(r: &Results, notes: &[String]) -> String {
     complex_table(r, &mut md);
     noise_tables(r, &mut md);
     missing_tables(r, &mut md);
+    super::levers::table(r, &mut md);
     targets_table(r, &mut md);
     md
 }
@@ -399,18 +400,30 @@ pub(super) fn report_markdown(
     md
 }
 
-pub(super) fn results_json(r: &Results, args: &Args, weights: &Path) -> serde_json::Value {
+pub(super) fn results_json(
+    r: &Results,
+    args: &Args,
+    weights: &Path,
+    levers: &super::levers::LeverModels,
+) -> serde_json::Value {
     let groups: Vec<serde_json::Value> = r
         .groups
         .iter()
         .map(|g| {
             let s = &g.setting;
+            let weights = match &s.lever {
+                Some(l) => levers.models[l.model].path.display().to_string(),
+                None => weights.join(s.controller.weights_file()).display().to_string(),
+            };
             serde_json::json!({
                 "section": format!("{:?}", s.section).to_lowercase(),
+                "lever": s.lever.as_ref().map(|l| l.row.clone()),
+                "confidence_threshold": s.lever.as_ref().and_then(|l| l.confidence),
+                "dynamics": s.lever.as_ref().is_some_and(|l| l.dynamics),
                 "world": r.worlds[s.world].name,
                 "controller": s.controller.key(),
                 "mode": s.controller.mode().name(),
-                "weights": s.controller.weights_file(),
+                "weights": weights,
                 "noise_sigma_m": s.noise_sigma_m,
                 "missing": s.missing.label(),
                 "dropout_policy": s.dropout_policy,
@@ -462,6 +475,7 @@ mod tests {
             distance_m: time_s * speed,
             mean_speed_mps: speed,
             success: is_success(time_s, speed),
+            turn_reversals_per_min: 0.0,
             trajectory: Vec::new(),
         }
     }

@@ -1,0 +1,258 @@
+//! Section 5 of `mmae eval paper`: the levers beyond the paper's recipe, each measured in the
+//! complex world from the paper's ten poses against the paper's recipe (or, for the frame-dropout
+//! model, on the paper's missing-frame cases), with time to collision and zig-zag.
+//!
+//! The models compared: the paper's recipe (`--baseline-dir`), the shipped models
+//! (`--weights-dir`), and the lever models that `weights/train-levers.sh` trains
+//! (`--levers-dir`); a row whose weights file is absent is skipped with a note.
+
+use super::{Controller, Group, Results, SHORT, Section, Setting};
+use crate::cmd::eval::load_model;
+use crate::cmd::eval::missing::{Missing, MissingIn};
+use crate::cmd::eval::table::Table;
+use anyhow::{Result, anyhow};
+use mmae_engine::calibrate::{confidence_distribution, percentile};
+use mmae_engine::{Confidence, Engine, EngineConfig};
+use mmae_sim::demonstrator::DemonstratorKind;
+use mmae_sim::record::{self, RecordConfig};
+use mmae_sim::trial::MissingFrames;
+use mmae_sim::{BEAMS, Pose, World};
+use mmae_weights::Model;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// What a lever row runs beyond its model and mode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeverRun {
+    /// The row's title in the levers table.
+    pub row: String,
+    /// Index into [`LeverModels`].
+    pub model: usize,
+    /// Confidence threshold, when the confidence measure is on.
+    pub confidence: Option<f32>,
+    /// Actuator dynamics in the trials.
+    pub dynamics: bool,
+}
+
+/// A weights file a lever row runs.
+pub struct LeverModel {
+    /// Where it came from.
+    pub path: PathBuf,
+    /// The weights.
+    pub model: Model,
+}
+
+/// The weights the levers section runs, loaded once.
+#[derive(Default)]
+pub struct LeverModels {
+    /// In the order they were loaded.
+    pub models: Vec<LeverModel>,
+}
+
+impl LeverModels {
+    /// Loads `path` (once) and returns its index; `None` when the file is absent.
+    fn load(&mut self, path: &Path) -> Result<Option<usize>> {
+        if let Some(k) = self.models.iter().position(|m| m.path == path) {
+            return Ok(Some(k));
+        }
+        if !path.exists() {
+            return Ok(None);
+        }
+        self.models.push(LeverModel { path: path.to_path_buf(), model: load_model(path)? });
+        Ok(Some(self.models.len() - 1))
+    }
+}
+
+/// Where the three sets of models live.
+pub struct Dirs<'a> {
+    /// The paper's recipe.
+    pub baseline: &'a Path,
+    /// The shipped models.
+    pub shipped: &'a Path,
+    /// The lever models of `weights/train-levers.sh`.
+    pub levers: &'a Path,
+}
+
+/// The confidence threshold of `model`: the 99th percentile of its laser reconstruction error
+/// over 600 s of the reactive demonstrator in the short corridor (`mmae calibrate` on such a
+/// recording gives the same number).
+pub fn calibrated_threshold(model: &Model) -> Result<f32> {
+    let world = World::builtin("short").expect("built-in world");
+    let config = RecordConfig {
+        duration_s: 600.0,
+        seed: 1,
+        demonstrator: Some(DemonstratorKind::Reactive),
+        ..Default::default()
+    };
+    let mut scans: Vec<[f32; BEAMS]> = Vec::new();
+    record::drive(&world, &config, |tick| {
+        scans.push(*tick.ranges);
+        Ok(true)
+    })?;
+    let mode = match model.kind {
+        mmae_weights::ModelKind::Smae => mmae_engine::Mode::Smae,
+        mmae_weights::ModelKind::Mmae => mmae_engine::Mode::Zci,
+    };
+    let mut engine = Engine::from_model(model, EngineConfig::new(mode).with_confidence(Confidence::measure_only()))?;
+    let errors = confidence_distribution(&mut engine, scans.iter().map(Some))?;
+    percentile(&errors, 99.0).ok_or_else(|| anyhow!("no full window to calibrate the confidence measure on"))
+}
+
+/// The levers' settings; `notes` gets a line for every row skipped.
+pub fn plan(
+    base: &Setting,
+    worlds: &[World],
+    complex: Option<(usize, Vec<Pose>)>,
+    dirs: &Dirs<'_>,
+    models: &mut LeverModels,
+    notes: &mut Vec<String>,
+) -> Result<Vec<Setting>> {
+    let mut settings = Vec::new();
+    let missing_file = |path: &Path, row: &str, notes: &mut Vec<String>| {
+        notes.push(format!("levers: '{row}' skipped, {} is absent (weights/train-levers.sh trains it)", path.display()))
+    };
+    if let Some((world, poses)) = complex {
+        let baseline_smae = dirs.baseline.join("smae.mmae");
+        let shipped_smae = dirs.shipped.join("smae.mmae");
+        let mut thresholds = Vec::new();
+        for path in [&baseline_smae, &shipped_smae] {
+            if let Some(k) = models.load(path)? {
+                thresholds.push((path.clone(), calibrated_threshold(&models.models[k].model)?));
+            }
+        }
+        let threshold_of = |p: &Path| thresholds.iter().find(|(q, _)| q == p).map(|&(_, t)| t);
+        let mmae = |dir: &Path| dir.join("mmae.mmae");
+        let confidence = |p: &Path| threshold_of(p).map(|t| format!("{t:.3}")).unwrap_or_default();
+        // (row, weights, controllers, confidence, dynamics)
+        let rows: Vec<(String, PathBuf, Vec<Controller>, bool, bool)> = vec![
+            (ROW_PAPER.into(), mmae(dirs.baseline), vec![Controller::Zci, Controller::Pgci], false, false),
+            (ROW_PAPER.into(), baseline_smae.clone(), vec![Controller::Smae], false, false),
+            (ROW_GENERAL.into(), dirs.levers.join("smae-general.mmae"), vec![Controller::Smae], false, false),
+            (ROW_REACTIVE.into(), mmae(dirs.shipped), vec![Controller::Zci, Controller::Pgci], false, false),
+            (ROW_REACTIVE.into(), shipped_smae.clone(), vec![Controller::Smae], false, false),
+            (
+                format!("confidence measure (threshold {}), paper's recipe", confidence(&baseline_smae)),
+                baseline_smae.clone(),
+                vec![Controller::Smae],
+                true,
+                false,
+            ),
+            (
+                format!("confidence measure (threshold {}), shipped", confidence(&shipped_smae)),
+                shipped_smae.clone(),
+                vec![Controller::Smae],
+                true,
+                false,
+            ),
+            (ROW_DYNAMICS_PAPER.into(), baseline_smae.clone(), vec![Controller::Smae], false, true),
+            (ROW_DYNAMICS_SHIPPED.into(), shipped_smae.clone(), vec![Controller::Smae], false, true),
+            (ROW_DYNAMICS_TRAINED.into(), dirs.levers.join("smae-dynamics.mmae"), vec![Controller::Smae], false, true),
+        ];
+        for (row, path, controllers, with_confidence, dynamics) in rows {
+            let Some(model) = models.load(&path)? else {
+                missing_file(&path, &row, notes);
+                continue;
+            };
+            let confidence = if with_confidence { threshold_of(&path) } else { None };
+            for controller in controllers {
+                settings.push(Setting {
+                    section: Section::Levers,
+                    world,
+                    controller,
+                    poses: poses.clone(),
+                    lever: Some(LeverRun { row: row.clone(), model, confidence, dynamics }),
+                    ..base.clone()
+                });
+            }
+        }
+    } else {
+        notes.push("levers: the complex-world rows need the complex world".into());
+    }
+    // The frame-dropout model against its SMAE on the paper's missing-frame cases: the first
+    // start pose of the short corridor, as the paper ran them.
+    for (dir, recipe) in [(dirs.baseline, "paper's recipe"), (dirs.shipped, "shipped")] {
+        for (file, controller) in
+            [("smae.mmae", Controller::Smae), ("smae-frame-dropout.mmae", Controller::SmaeFrameDropout)]
+        {
+            let row = format!("{ROW_FRAME_DROPOUT}, {recipe}");
+            let path = dir.join(file);
+            let Some(model) = models.load(&path)? else {
+                missing_file(&path, &row, notes);
+                continue;
+            };
+            for case in MissingFrames::PAPER_CASES {
+                settings.push(Setting {
+                    section: Section::Levers,
+                    world: SHORT,
+                    controller,
+                    missing: Missing::case(case, MissingIn::Window),
+                    poses: worlds[SHORT].start_poses[..1].to_vec(),
+                    lever: Some(LeverRun { row: row.clone(), model, confidence: None, dynamics: false }),
+                    ..base.clone()
+                });
+            }
+        }
+    }
+    Ok(settings)
+}
+
+const ROW_PAPER: &str = "paper's recipe: goal-driven demonstrators in the endless and short corridors";
+const ROW_GENERAL: &str = "richer demonstrations, goal-driven: the general demonstrator in generated worlds";
+const ROW_REACTIVE: &str = "richer demonstrations, reactive: the reactive demonstrator in generated worlds (shipped)";
+const ROW_DYNAMICS_PAPER: &str = "actuator dynamics in the trials, paper's recipe";
+const ROW_DYNAMICS_SHIPPED: &str = "actuator dynamics in the trials, shipped";
+const ROW_DYNAMICS_TRAINED: &str = "actuator dynamics in training and in the trials";
+const ROW_FRAME_DROPOUT: &str = "frame-dropout model: the paper's missing-frame cases";
+
+/// The levers table.
+pub fn table(r: &Results, md: &mut String) {
+    let groups: Vec<&Group> = r.groups.iter().filter(|g| g.setting.section == Section::Levers).collect();
+    if groups.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "## 5. Levers beyond the paper's recipe\n\n\
+         Each lever against the paper's recipe, in the complex world from the paper's ten poses (the \
+         frame-dropout rows: the six missing-frame cases of section 4 from the first pose of the short corridor). \
+         Mean time is the mean time to collision or to the cap; turn reversals per minute count how often the \
+         commanded turn flips from left to right or back (beyond 0.1 rad/s), the zig-zag a real P3-DX shows when \
+         its motors lag the commands. Confidence thresholds are the 99th percentile of each model's laser \
+         reconstruction error over 600 s of the reactive demonstrator in the short corridor.\n"
+    );
+    let mut t = Table::new(["lever", "mode", "successes", "mean time s", "mean speed m/s", "turn reversals/min"])
+        .left_aligned(2);
+    let mut seen: Vec<(&str, Controller)> = Vec::new();
+    for g in &groups {
+        let lever = g.setting.lever.as_ref().expect("lever settings carry their lever");
+        let key = (lever.row.as_str(), g.setting.controller);
+        if seen.contains(&key) {
+            continue;
+        }
+        seen.push(key);
+        let same: Vec<&&Group> = groups
+            .iter()
+            .filter(|h| {
+                h.setting.controller == key.1 && h.setting.lever.as_ref().is_some_and(|l| l.row.as_str() == key.0)
+            })
+            .collect();
+        let trials: Vec<_> = same.iter().flat_map(|h| &h.trials).collect();
+        let n = trials.len() as f64;
+        let successes = trials.iter().filter(|t| t.success).count();
+        let of = if same.len() > 1 {
+            format!("{successes}/{} cases", same.len())
+        } else {
+            format!("{successes}/{}", trials.len())
+        };
+        t.row([
+            lever.row.clone(),
+            g.setting.controller.label().to_string(),
+            of,
+            format!("{:.0}", trials.iter().map(|t| t.time_s).sum::<f64>() / n),
+            format!("{:.3}", trials.iter().map(|t| t.mean_speed_mps).sum::<f64>() / n),
+            format!("{:.1}", trials.iter().map(|t| t.turn_reversals_per_min).sum::<f64>() / n),
+        ]);
+    }
+    md.push_str(&t.to_markdown());
+    md.push('\n');
+}
