@@ -8,7 +8,8 @@
 #
 #   weights/train-levers.sh [DATA_DIR] [OUT_DIR]     (defaults: data, trained/levers)
 #
-# About 10 min of fine-tuning on two idle cores; reruns resume from the checkpoints.
+# About 10 min of fine-tuning on two idle cores (3 epochs each); reruns resume from the
+# checkpoints.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 data=${1:-data}
@@ -21,7 +22,7 @@ train() { # name, then the --finetune-data arguments
     local name=$1
     shift
     "$mmae" train --init weights/smae.mmae "$@" --out "$out/$name" --seed 1 \
-        --config weights/config/finetune-reactive.toml
+        --config weights/config/finetune-levers.toml
     cp "$out/$name/smae.mmae" "$out/$name.mmae"
 }
 

@@ -248,7 +248,7 @@ impl Default for StackOptions {
         Self {
             world: "short".into(),
             mode: "smae",
-            weights: workspace_root().join("weights/smae.mmae"),
+            weights: workspace_root().join("weights/reactive/smae.mmae"),
             status_period_s: 0.1,
             controller: true,
         }

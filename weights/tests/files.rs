@@ -85,3 +85,21 @@ fn damaged_file_on_disk_is_refused() {
     std::fs::write(&path, &bytes).unwrap();
     assert!(matches!(load_path(&path), Err(LoadError::Truncated { .. })));
 }
+
+#[test]
+fn every_shipped_model_loads_as_the_kind_its_name_says() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    // The paper's recipe beside this crate, the shipped models in reactive/.
+    for dir in [root.to_path_buf(), root.join("reactive")] {
+        for (file, kind, frame_dropout) in [
+            ("mmae.mmae", ModelKind::Mmae, false),
+            ("smae.mmae", ModelKind::Smae, false),
+            ("smae-frame-dropout.mmae", ModelKind::Smae, true),
+        ] {
+            let path = dir.join(file);
+            let model = load_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert_eq!((model.kind, model.frame_dropout), (kind, frame_dropout), "{}", path.display());
+            assert_eq!(model.beams, 181);
+        }
+    }
+}

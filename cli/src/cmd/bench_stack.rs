@@ -20,7 +20,7 @@ pub struct BenchStackArgs {
     #[arg(long, default_value_t = 30.0)]
     seconds: f64,
     /// Weights of the controller (SMAE).
-    #[arg(long, default_value = "weights/smae.mmae")]
+    #[arg(long, default_value = "weights/reactive/smae.mmae")]
     weights: PathBuf,
     /// Print one JSON object.
     #[arg(long)]

@@ -11,7 +11,7 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Weights file (.mmae).
-    #[arg(long, default_value = "weights/smae.mmae")]
+    #[arg(long, default_value = "weights/reactive/smae.mmae")]
     weights: PathBuf,
     /// Mode the controller will run the model in [default: smae for an SMAE, zci for an MMAE].
     #[arg(long, value_parser = ["zci", "pgci", "smae"])]

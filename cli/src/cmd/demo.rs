@@ -56,7 +56,8 @@ pub struct Args {
     /// How to run the model.
     #[arg(long, value_enum, default_value = "smae")]
     mode: ModeArg,
-    /// Weights file [default: weights/smae.mmae for smae, weights/mmae.mmae for zci and pgci].
+    /// Weights file [default: the shipped weights/reactive/smae.mmae for smae,
+    /// weights/reactive/mmae.mmae for zci and pgci].
     #[arg(long)]
     weights: Option<PathBuf>,
     /// Seconds of driving (from the first command that moves the robot).
@@ -78,8 +79,8 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--duration must be a positive number of seconds, got {}", args.duration);
     }
     let weights = args.weights.clone().unwrap_or_else(|| match args.mode {
-        ModeArg::Smae => "weights/smae.mmae".into(),
-        ModeArg::Zci | ModeArg::Pgci => "weights/mmae.mmae".into(),
+        ModeArg::Smae => "weights/reactive/smae.mmae".into(),
+        ModeArg::Zci | ModeArg::Pgci => "weights/reactive/mmae.mmae".into(),
     });
     if !weights.exists() {
         bail!("the weights {} do not exist (run from the repository root, or give --weights)", weights.display());

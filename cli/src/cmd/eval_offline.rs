@@ -11,7 +11,7 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Weights files to evaluate; an MMAE runs in ZCI and PGCI mode, an SMAE in SMAE mode.
-    #[arg(long, default_values = ["weights/mmae.mmae", "weights/smae.mmae"])]
+    #[arg(long, default_values = ["weights/reactive/mmae.mmae", "weights/reactive/smae.mmae"])]
     weights: Vec<PathBuf>,
     /// Recorded data set (.mmds).
     #[arg(long)]
