@@ -133,6 +133,18 @@ pub struct DemonstratorConfig {
     pub planner: PlannerConfig,
 }
 
+impl DemonstratorConfig {
+    /// Its rate limits and safety check.
+    pub fn shaping(&self) -> CommandShaping {
+        CommandShaping {
+            linear_accel_mps2: self.linear_accel_mps2,
+            angular_accel_rps2: self.angular_accel_rps2,
+            safety_horizon_s: self.safety_horizon_s,
+            safety_margin_m: self.safety_margin_m,
+        }
+    }
+}
+
 impl Default for DemonstratorConfig {
     fn default() -> Self {
         Self {
@@ -321,14 +333,7 @@ impl Demonstrator {
 
     /// Limits the change from the last command, then makes sure the command is safe.
     fn smooth_and_check(&mut self, grid: &Grid, pose: &Pose, desired: VelocityCommand) -> VelocityCommand {
-        let c = &self.config;
-        let shaping = CommandShaping {
-            linear_accel_mps2: c.linear_accel_mps2,
-            angular_accel_rps2: c.angular_accel_rps2,
-            safety_horizon_s: c.safety_horizon_s,
-            safety_margin_m: c.safety_margin_m,
-        };
-        self.last = shaping.apply(grid, pose, self.last, desired);
+        self.last = self.config.shaping().apply(grid, pose, self.last, desired);
         self.last
     }
 }
@@ -336,10 +341,14 @@ impl Demonstrator {
 /// What every demonstrator does to a command before it goes out: limit its change from the last
 /// one, then fall back to slower or turning-only commands until one is safe.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct CommandShaping {
+pub struct CommandShaping {
+    /// Largest change of the linear command per second, in m/s².
     pub linear_accel_mps2: f64,
+    /// Largest change of the angular command per second, in rad/s².
     pub angular_accel_rps2: f64,
+    /// How far ahead commands are checked for collision, in seconds.
     pub safety_horizon_s: f64,
+    /// Extra margin around the footprint in that check, in metres.
     pub safety_margin_m: f64,
 }
 

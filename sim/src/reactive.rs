@@ -24,10 +24,8 @@ pub struct ReactiveConfig {
     pub max_linear_mps: f64,
     /// Top angular speed in rad/s.
     pub max_angular_rps: f64,
-    /// Largest change of the linear command per second, in m/s².
-    pub linear_accel_mps2: f64,
-    /// Largest change of the angular command per second, in rad/s².
-    pub angular_accel_rps2: f64,
+    /// Rate limits and the safety check, as the goal-driven demonstrators have them.
+    pub shaping: CommandShaping,
     /// Clearance kept between the footprint and anything the laser sees, in metres.
     pub margin_m: f64,
     /// Free travel counted at most in any direction, in metres: beyond it every direction is
@@ -53,10 +51,6 @@ pub struct ReactiveConfig {
     pub slow_down_m: f64,
     /// Heading error above which the robot turns on the spot, in radians.
     pub turn_in_place_rad: f64,
-    /// How far ahead commands are checked for collision, in seconds.
-    pub safety_horizon_s: f64,
-    /// Extra margin around the footprint in that check, in metres.
-    pub safety_margin_m: f64,
 }
 
 impl Default for ReactiveConfig {
@@ -65,8 +59,7 @@ impl Default for ReactiveConfig {
         Self {
             max_linear_mps: planned.max_linear_mps,
             max_angular_rps: planned.max_angular_rps,
-            linear_accel_mps2: planned.linear_accel_mps2,
-            angular_accel_rps2: planned.angular_accel_rps2,
+            shaping: planned.shaping(),
             margin_m: 0.1,
             horizon_m: 3.0,
             straight_preference_m_per_rad: 0.6,
@@ -78,8 +71,6 @@ impl Default for ReactiveConfig {
             min_linear_mps: 0.05,
             slow_down_m: 1.5,
             turn_in_place_rad: 1.0,
-            safety_horizon_s: planned.safety_horizon_s,
-            safety_margin_m: planned.safety_margin_m,
         }
     }
 }
@@ -205,14 +196,7 @@ impl ReactiveDriver {
 
     /// Limits the change from the last command, then makes sure the command is safe.
     fn smooth_and_check(&mut self, grid: &Grid, pose: &Pose, desired: VelocityCommand) -> VelocityCommand {
-        let c = &self.config;
-        let shaping = CommandShaping {
-            linear_accel_mps2: c.linear_accel_mps2,
-            angular_accel_rps2: c.angular_accel_rps2,
-            safety_horizon_s: c.safety_horizon_s,
-            safety_margin_m: c.safety_margin_m,
-        };
-        self.last = shaping.apply(grid, pose, self.last, desired);
+        self.last = self.config.shaping.apply(grid, pose, self.last, desired);
         self.last
     }
 }
