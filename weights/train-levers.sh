@@ -8,7 +8,7 @@
 #
 #   weights/train-levers.sh [DATA_DIR] [OUT_DIR]     (defaults: data, trained/levers)
 #
-# About 10 min of fine-tuning on two idle cores (3 epochs each); reruns resume from the
+# About 8 min of fine-tuning on two idle cores (2 epochs each); reruns resume from the
 # checkpoints.
 set -euo pipefail
 cd "$(dirname "$0")/.."
