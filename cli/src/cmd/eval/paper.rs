@@ -264,7 +264,7 @@ pub fn run(args: Args) -> Result<()> {
         };
         let dirs = levers::Dirs { baseline: &baseline, shipped: &weights_dir, levers: &levers_dir };
         let complex = complex_poses.as_ref().map(|p| (worlds.len() - 1, limit_poses(&args, p)));
-        let base = Setting { section: Section::Levers, cap_s: args.cap, ..Setting::default_for(&args) };
+        let base = Setting { section: Section::Levers, ..Setting::default_for(&args) };
         settings.extend(levers::plan(&base, &worlds, complex, &dirs, &mut lever_models, &mut notes)?);
     }
     let jobs: Vec<Job<'_>> = settings
