@@ -58,6 +58,12 @@ pub struct Finetune {
     pub mode_dropout: bool,
     /// Probability of zeroing each whole laser frame of the input, for the frame-dropout model.
     pub frame_dropout_probability: f32,
+    /// Probability that a training window's laser input gets Gaussian range noise; its target
+    /// stays the clean window, so the model learns to see through noise (0: never).
+    pub laser_noise_probability: f32,
+    /// Largest standard deviation of that noise in metres; each noisy window draws its own
+    /// uniformly from 0 to this.
+    pub laser_noise_sigma_m: f32,
     /// Weight of the command error against the laser error in the loss.
     pub command_weight: f32,
     /// Most epochs.
@@ -84,6 +90,8 @@ impl Default for TrainConfig {
                 keep_probability: 0.5,
                 mode_dropout: true,
                 frame_dropout_probability: 0.2,
+                laser_noise_probability: 0.0,
+                laser_noise_sigma_m: 0.0,
                 command_weight: 10.0,
                 max_epochs: 30,
                 patience: 5,
@@ -152,6 +160,12 @@ impl TrainConfig {
         if !(0.0..1.0).contains(&f.frame_dropout_probability) {
             return bad("finetune.frame_dropout_probability", &f.frame_dropout_probability, "must be in [0, 1)");
         }
+        if !(0.0..=1.0).contains(&f.laser_noise_probability) {
+            return bad("finetune.laser_noise_probability", &f.laser_noise_probability, "must be in [0, 1]");
+        }
+        if !(f.laser_noise_sigma_m >= 0.0 && f.laser_noise_sigma_m.is_finite()) {
+            return bad("finetune.laser_noise_sigma_m", &f.laser_noise_sigma_m, "must be finite and non-negative");
+        }
         if f.batch_size == 0 || !(f.learning_rate > 0.0) || !(f.learning_rate_end > 0.0) {
             return bad("finetune", &"batch_size/learning_rate", "batch_size and the learning rates must be positive");
         }
@@ -204,6 +218,8 @@ mod tests {
         assert!(err.contains("learning_rat"), "{err}");
         let err = TrainConfig::from_toml("[finetune]\nkeep_probability = 0\n").unwrap_err().to_string();
         assert!(err.contains("keep_probability"), "{err}");
+        let err = TrainConfig::from_toml("[finetune]\nlaser_noise_sigma_m = -1\n").unwrap_err().to_string();
+        assert!(err.contains("laser_noise_sigma_m"), "{err}");
         assert_eq!(TrainConfig::from_toml(&TrainConfig::default().to_toml()).unwrap(), TrainConfig::default());
         assert!(TrainConfig::default().as_pairs().iter().any(|(k, v)| k == "joint_rbm.hidden" && v == "2082"));
     }

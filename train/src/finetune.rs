@@ -9,12 +9,13 @@
 
 use crate::autoencoder::{Activations, Autoencoder, BackwardScratch, Kind, backward};
 use crate::config::Finetune;
-use crate::data::{COMMAND_DIM, LASER_DIM, SEQUENCE_LENGTH, Windows};
+use crate::data::{COMMAND_DIM, LASER_DIM, Normalisation, SEQUENCE_LENGTH, Windows};
 use crate::matrix::Mat;
-use mmae_sim::laser::BEAMS;
+use mmae_sim::laser::{BEAMS, RANGE_MAX_M};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 /// How a training sample's input is presented.
@@ -102,12 +103,51 @@ impl FinetuneState {
     }
 }
 
-/// Trains one epoch; `progress(batch, batches, loss)` is called after every minibatch.
+/// Gaussian range noise on the laser input, in normalised units: the noise the simulator's
+/// laser adds (clamped to the range of the sensor), applied to windows that were recorded clean.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LaserNoise {
+    probability: f32,
+    /// Largest standard deviation, normalised.
+    sigma_max: f32,
+    /// Normalised 0 m and the sensor's range.
+    lo: f32,
+    hi: f32,
+}
+
+impl LaserNoise {
+    /// The configured noise, or `None` when it is off.
+    fn new(config: &Finetune, norm: &Normalisation) -> Option<Self> {
+        (config.laser_noise_probability > 0.0 && config.laser_noise_sigma_m > 0.0).then(|| Self {
+            probability: config.laser_noise_probability,
+            sigma_max: config.laser_noise_sigma_m / norm.laser_std,
+            lo: (0.0 - norm.laser_mean) / norm.laser_std,
+            hi: (RANGE_MAX_M as f32 - norm.laser_mean) / norm.laser_std,
+        })
+    }
+
+    /// Adds noise to one window's laser input, with the probability configured.
+    fn apply(&self, laser: &mut [f32], rng: &mut ChaCha8Rng) {
+        if rng.random::<f32>() >= self.probability {
+            return;
+        }
+        let sigma = self.sigma_max * rng.random::<f32>();
+        for x in laser.iter_mut() {
+            let n: f32 = StandardNormal.sample(rng);
+            *x = (*x + sigma * n).clamp(self.lo, self.hi);
+        }
+    }
+}
+
+/// Trains one epoch; `progress(batch, batches, loss)` is called after every minibatch. `norm`
+/// is the normalisation of the windows, which laser noise in metres needs.
+#[allow(clippy::too_many_arguments)]
 pub fn train_epoch(
     state: &mut FinetuneState,
     train: &Windows,
     validation: &Windows,
     config: &Finetune,
+    norm: &Normalisation,
     seed: u64,
     threads: usize,
     mut progress: impl FnMut(usize, usize, f64),
@@ -129,11 +169,12 @@ pub fn train_epoch(
     let mut scratch = BackwardScratch::default();
     let mut grad = state.model.zeros_like();
     let mut total_loss = 0.0;
+    let noise = LaserNoise::new(config, norm);
     for (k, chunk) in order.chunks(config.batch_size.max(1)).enumerate() {
         fill_batch(train, chunk, &mut tl, &mut tc);
         xl.clone_from(&tl);
         xc.clone_from(&tc);
-        corrupt(&mut xl, &mut xc, chunk, state.frame_dropout, config, &mut rng);
+        corrupt(&mut xl, &mut xc, chunk, state.frame_dropout, noise.as_ref(), config, &mut rng);
         state.model.forward(&xl, &xc, &mut act, threads);
         for p in grad.params_mut() {
             p.fill(0.0);
@@ -178,12 +219,13 @@ fn fill_batch(data: &Windows, chunk: &[(usize, Presentation)], laser: &mut Mat, 
     }
 }
 
-/// Input corruption: whole modes, whole laser frames, then single features.
+/// Input corruption: whole modes, range noise, whole laser frames, then single features.
 fn corrupt(
     xl: &mut Mat,
     xc: &mut Mat,
     chunk: &[(usize, Presentation)],
     frame_dropout: bool,
+    noise: Option<&LaserNoise>,
     config: &Finetune,
     rng: &mut ChaCha8Rng,
 ) {
@@ -194,6 +236,9 @@ fn corrupt(
         if presentation == Presentation::LaserZeroed {
             laser.fill(0.0);
         } else {
+            if let Some(noise) = noise {
+                noise.apply(laser, rng);
+            }
             if frame_dropout {
                 for f in 0..SEQUENCE_LENGTH {
                     if rng.random::<f32>() < config.frame_dropout_probability {
@@ -246,5 +291,59 @@ pub fn validate(model: &Autoencoder, windows: &Windows, threads: usize) -> Valid
         command_newest: (newest / (2.0 * n)) as f32,
         command_all: (all / (COMMAND_DIM as f64 * n)) as f32,
         laser: (laser / (LASER_DIM as f64 * n)) as f32,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn norm() -> Normalisation {
+        Normalisation {
+            laser_mean: 4.0,
+            laser_std: 2.0,
+            linear_mean: 0.0,
+            linear_std: 1.0,
+            angular_mean: 0.0,
+            angular_std: 1.0,
+        }
+    }
+
+    #[test]
+    fn laser_noise_is_off_by_default() {
+        assert_eq!(LaserNoise::new(&crate::config::TrainConfig::default().finetune, &norm()), None);
+    }
+
+    #[test]
+    fn laser_noise_is_in_metres_and_clamped_to_the_sensor_range() {
+        let mut config = crate::config::TrainConfig::default().finetune;
+        config.laser_noise_probability = 1.0;
+        config.laser_noise_sigma_m = 1.5;
+        let noise = LaserNoise::new(&config, &norm()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        // Ranges of 3 m, in the middle of the sensor's range: nothing is clamped.
+        let clean = (3.0 - 4.0) / 2.0;
+        let (mut sum_sq, mut n) = (0.0f64, 0usize);
+        for _ in 0..2000 {
+            let mut laser = vec![clean; LASER_DIM];
+            noise.apply(&mut laser, &mut rng);
+            sum_sq += laser.iter().map(|&x| ((x - clean) as f64 * 2.0).powi(2)).sum::<f64>();
+            n += laser.len();
+        }
+        // sigma uniform in 0..1.5 m: E[sigma^2] = 1.5^2 / 3 = 0.75 m^2, less what 3 m clamps off.
+        let variance = sum_sq / n as f64;
+        assert!((0.6..0.76).contains(&variance), "variance {variance} m^2");
+        // At 0 m and at the sensor's range the noise is clamped, as the simulator's laser does.
+        let mut laser = vec![norm().laser_mean / -2.0; BEAMS];
+        laser.extend(vec![(RANGE_MAX_M as f32 - 4.0) / 2.0; BEAMS]);
+        noise.apply(&mut laser, &mut rng);
+        assert!(laser[..BEAMS].iter().all(|&x| x >= -2.0 && x < 1.0));
+        assert!(laser[BEAMS..].iter().all(|&x| x <= 3.0 && x > 0.0));
+        // Without noise for the window, the input is left as it is.
+        config.laser_noise_probability = 1e-9;
+        let rare = LaserNoise::new(&config, &norm()).unwrap();
+        let mut laser = vec![clean; BEAMS];
+        rare.apply(&mut laser, &mut rng);
+        assert!(laser.iter().all(|&x| x == clean));
     }
 }

@@ -511,10 +511,16 @@ impl Pipeline<'_> {
             let seed = c.seed.wrapping_mul(1000).wrapping_add(10 + target as u64);
             obs.stage(name, c.finetune.max_epochs);
             while !state.finished(&c.finetune) {
-                let e =
-                    crate::finetune::train_epoch(&mut state, &train, &val, &c.finetune, seed, c.threads, |d, n, _| {
-                        obs.batch(d, n)
-                    });
+                let e = crate::finetune::train_epoch(
+                    &mut state,
+                    &train,
+                    &val,
+                    &c.finetune,
+                    &norm,
+                    seed,
+                    c.threads,
+                    |d, n, _| obs.batch(d, n),
+                );
                 obs.epoch(
                     name,
                     &format!(
