@@ -2,7 +2,8 @@
 # Reproduces the shipped models in weights/reactive/: demonstrations of the reactive
 # demonstrator (every command follows from the scan) in eight generated worlds and the three
 # simple corridors (weights/record-demonstrations.sh), then fine-tuning of the paper-recipe
-# models in weights/ on them.
+# models in weights/ on them. The SMAE also sees laser noise in training
+# (config/finetune-reactive-smae.toml).
 #
 #   weights/train-reactive.sh [DATA_DIR] [OUT_DIR]     (defaults: data/reactive, trained/reactive)
 #
@@ -20,8 +21,11 @@ mkdir -p "$out"
 sets=($(weights/record-demonstrations.sh reactive "$data"))
 
 for model in smae mmae smae-frame-dropout; do
-    config=weights/config/finetune-reactive.toml
-    [ "$model" = mmae ] && config=weights/config/finetune-reactive-mmae.toml
+    case $model in
+    smae) config=weights/config/finetune-reactive-smae.toml ;;
+    mmae) config=weights/config/finetune-reactive-mmae.toml ;;
+    *) config=weights/config/finetune-reactive.toml ;;
+    esac
     "$mmae" train --init "weights/$model.mmae" "${sets[@]}" --out "$out/$model" --seed 1 --config "$config"
 done
 "$mmae" eval-offline --weights "$out/mmae/mmae.mmae" --weights "$out/smae/smae.mmae" \

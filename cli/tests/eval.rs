@@ -227,7 +227,10 @@ fn eval_paper_levers_compare_each_lever_with_the_papers_recipe() {
     for row in [
         "paper's recipe",
         "the general demonstrator in generated worlds",
-        "the reactive demonstrator in generated worlds (shipped)",
+        "the reactive demonstrator in generated worlds",
+        "laser noise up to 1.5 m on half the training windows (shipped)",
+        "laser noise sigma = 1.0 m in the trials, paper's recipe",
+        "laser noise sigma = 1.0 m in the trials, shipped",
         "confidence measure (threshold 0.",
         "actuator dynamics in the trials, shipped",
         "frame-dropout model: the paper's missing-frame cases, shipped",
@@ -235,14 +238,18 @@ fn eval_paper_levers_compare_each_lever_with_the_papers_recipe() {
         assert!(text.contains(row), "no row '{row}' in\n{text}");
     }
     let readme = std::fs::read_to_string(dir.path().join("report/README.md")).unwrap();
-    assert!(readme.contains("smae-dynamics.mmae is absent"), "the skipped lever is named: {readme}");
+    for absent in ["smae-dynamics.mmae is absent", "smae-reactive.mmae is absent"] {
+        assert!(readme.contains(absent), "the skipped lever is named: {readme}");
+    }
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("report/results.json")).unwrap()).unwrap();
     let levers: Vec<&serde_json::Value> =
         v["groups"].as_array().unwrap().iter().filter(|g| g["section"] == "levers").collect();
-    // Complex world: paper 3 + general 1 + shipped 3 + confidence 2 + dynamics 2; missing
-    // frames: 6 cases x 4 models.
-    assert_eq!(levers.len(), 11 + 24);
+    // Complex world: paper 3 + general 1 + reactive MMAE 2 (its SMAE absent) + shipped 1 +
+    // confidence 2 + dynamics 2 + sigma 1.0 m 3 (paper) + 1 (shipped) = 15; missing frames: 6
+    // cases x 4 models.
+    assert_eq!(levers.len(), 15 + 24);
+    assert_eq!(levers.iter().filter(|g| g["noise_sigma_m"] == 1.0).count(), 4);
     let confident: Vec<f64> = levers.iter().filter_map(|g| g["confidence_threshold"].as_f64()).collect();
     assert_eq!(confident.len(), 2);
     assert!(confident.iter().all(|t| *t > 0.0 && *t < 1.0), "{confident:?}");

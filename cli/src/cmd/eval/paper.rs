@@ -67,8 +67,8 @@ pub struct Args {
     /// smae-frame-dropout.mmae [default: weights].
     #[arg(long)]
     baseline_dir: Option<PathBuf>,
-    /// Folder of the lever models smae-general.mmae and smae-dynamics.mmae, as
-    /// weights/train-levers.sh writes them [default: trained/levers]; rows whose file is absent
+    /// Folder of the lever models smae-general.mmae, smae-reactive.mmae and smae-dynamics.mmae,
+    /// as weights/train-levers.sh writes them [default: trained/levers]; rows whose file is absent
     /// are skipped with a note.
     #[arg(long)]
     levers_dir: Option<PathBuf>,

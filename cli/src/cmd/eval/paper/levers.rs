@@ -4,7 +4,9 @@
 //!
 //! The models compared: the paper's recipe (`--baseline-dir`), the shipped models
 //! (`--weights-dir`), and the lever models that `weights/train-levers.sh` trains
-//! (`--levers-dir`); a row whose weights file is absent is skipped with a note.
+//! (`--levers-dir`: the general demonstrator's SMAE, the reactive demonstrator's SMAE without
+//! noise in training, and the SMAE trained with actuator dynamics); a row whose weights file is
+//! absent is skipped with a note.
 
 use super::{Controller, Group, Results, SHORT, Section, Setting};
 use crate::cmd::eval::load_model;
@@ -123,46 +125,56 @@ pub fn plan(
         let threshold_of = |p: &Path| thresholds.iter().find(|(q, _)| q == p).map(|&(_, t)| t);
         let mmae = |dir: &Path| dir.join("mmae.mmae");
         let confidence = |p: &Path| threshold_of(p).map(|t| format!("{t:.3}")).unwrap_or_default();
-        // (row, weights, controllers, confidence, dynamics)
-        let rows: Vec<(String, PathBuf, Vec<Controller>, bool, bool)> = vec![
-            (ROW_PAPER.into(), mmae(dirs.baseline), vec![Controller::Zci, Controller::Pgci], false, false),
-            (ROW_PAPER.into(), baseline_smae.clone(), vec![Controller::Smae], false, false),
-            (ROW_GENERAL.into(), dirs.levers.join("smae-general.mmae"), vec![Controller::Smae], false, false),
-            (ROW_REACTIVE.into(), mmae(dirs.shipped), vec![Controller::Zci, Controller::Pgci], false, false),
-            (ROW_REACTIVE.into(), shipped_smae.clone(), vec![Controller::Smae], false, false),
+        let reactive_smae = dirs.levers.join("smae-reactive.mmae");
+        let mmae_and_smae = |dir: &Path, smae: &Path| {
+            [(mmae(dir), vec![Controller::Zci, Controller::Pgci]), (smae.to_path_buf(), vec![Controller::Smae])]
+        };
+        let smae_only = |path: &Path| [(path.to_path_buf(), vec![Controller::Smae])];
+        // (row, [(weights, controllers)], confidence, dynamics, laser noise sigma)
+        let rows: Vec<(String, Vec<(PathBuf, Vec<Controller>)>, bool, bool, f64)> = vec![
+            (ROW_PAPER.into(), mmae_and_smae(dirs.baseline, &baseline_smae).into(), false, false, 0.0),
+            (ROW_GENERAL.into(), smae_only(&dirs.levers.join("smae-general.mmae")).into(), false, false, 0.0),
+            (ROW_REACTIVE.into(), mmae_and_smae(dirs.shipped, &reactive_smae).into(), false, false, 0.0),
+            (ROW_NOISE_TRAINING.into(), smae_only(&shipped_smae).into(), false, false, 0.0),
             (
                 format!("confidence measure (threshold {}), paper's recipe", confidence(&baseline_smae)),
-                baseline_smae.clone(),
-                vec![Controller::Smae],
+                smae_only(&baseline_smae).into(),
                 true,
                 false,
+                0.0,
             ),
             (
                 format!("confidence measure (threshold {}), shipped", confidence(&shipped_smae)),
-                shipped_smae.clone(),
-                vec![Controller::Smae],
+                smae_only(&shipped_smae).into(),
                 true,
                 false,
+                0.0,
             ),
-            (ROW_DYNAMICS_PAPER.into(), baseline_smae.clone(), vec![Controller::Smae], false, true),
-            (ROW_DYNAMICS_SHIPPED.into(), shipped_smae.clone(), vec![Controller::Smae], false, true),
-            (ROW_DYNAMICS_TRAINED.into(), dirs.levers.join("smae-dynamics.mmae"), vec![Controller::Smae], false, true),
+            (ROW_DYNAMICS_PAPER.into(), smae_only(&baseline_smae).into(), false, true, 0.0),
+            (ROW_DYNAMICS_SHIPPED.into(), smae_only(&shipped_smae).into(), false, true, 0.0),
+            (ROW_DYNAMICS_TRAINED.into(), smae_only(&dirs.levers.join("smae-dynamics.mmae")).into(), false, true, 0.0),
+            (ROW_SIGMA_PAPER.into(), mmae_and_smae(dirs.baseline, &baseline_smae).into(), false, false, 1.0),
+            (ROW_SIGMA_REACTIVE.into(), smae_only(&reactive_smae).into(), false, false, 1.0),
+            (ROW_SIGMA_SHIPPED.into(), smae_only(&shipped_smae).into(), false, false, 1.0),
         ];
-        for (row, path, controllers, with_confidence, dynamics) in rows {
-            let Some(model) = models.load(&path)? else {
-                missing_file(&path, &row, notes);
-                continue;
-            };
-            let confidence = if with_confidence { threshold_of(&path) } else { None };
-            for controller in controllers {
-                settings.push(Setting {
-                    section: Section::Levers,
-                    world,
-                    controller,
-                    poses: poses.clone(),
-                    lever: Some(LeverRun { row: row.clone(), model, confidence, dynamics }),
-                    ..base.clone()
-                });
+        for (row, runs, with_confidence, dynamics, noise_sigma_m) in rows {
+            for (path, controllers) in runs {
+                let Some(model) = models.load(&path)? else {
+                    missing_file(&path, &row, notes);
+                    continue;
+                };
+                let confidence = if with_confidence { threshold_of(&path) } else { None };
+                for controller in controllers {
+                    settings.push(Setting {
+                        section: Section::Levers,
+                        world,
+                        controller,
+                        noise_sigma_m,
+                        poses: poses.clone(),
+                        lever: Some(LeverRun { row: row.clone(), model, confidence, dynamics }),
+                        ..base.clone()
+                    });
+                }
             }
         }
     } else {
@@ -198,10 +210,16 @@ pub fn plan(
 
 const ROW_PAPER: &str = "paper's recipe: goal-driven demonstrators in the endless and short corridors";
 const ROW_GENERAL: &str = "richer demonstrations, goal-driven: the general demonstrator in generated worlds";
-const ROW_REACTIVE: &str = "richer demonstrations, reactive: the reactive demonstrator in generated worlds (shipped)";
+const ROW_REACTIVE: &str = "richer demonstrations, reactive: the reactive demonstrator in generated worlds";
+const ROW_NOISE_TRAINING: &str =
+    "reactive demonstrations and laser noise up to 1.5 m on half the training windows (shipped)";
 const ROW_DYNAMICS_PAPER: &str = "actuator dynamics in the trials, paper's recipe";
 const ROW_DYNAMICS_SHIPPED: &str = "actuator dynamics in the trials, shipped";
 const ROW_DYNAMICS_TRAINED: &str = "actuator dynamics in training and in the trials";
+const ROW_SIGMA_PAPER: &str = "laser noise sigma = 1.0 m in the trials, paper's recipe";
+const ROW_SIGMA_REACTIVE: &str =
+    "laser noise sigma = 1.0 m in the trials, reactive demonstrations without noise in training";
+const ROW_SIGMA_SHIPPED: &str = "laser noise sigma = 1.0 m in the trials, shipped";
 const ROW_FRAME_DROPOUT: &str = "frame-dropout model: the paper's missing-frame cases";
 
 /// The levers table.
@@ -217,7 +235,8 @@ pub fn table(r: &Results, md: &mut String) {
          frame-dropout rows: the six missing-frame cases of section 4 from the first pose of the short corridor). \
          Mean time is the mean time to collision or to the cap; turn reversals per minute count how often the \
          commanded turn flips from left to right or back (beyond 0.1 rad/s), the zig-zag a real P3-DX shows when \
-         its motors lag the commands. Confidence thresholds are the 99th percentile of each model's laser \
+         its motors lag the commands. The laser-noise rows add Gaussian noise of sigma = 1.0 m to every \
+         range in the trials, the strongest of Table 3. Confidence thresholds are the 99th percentile of each model's laser \
          reconstruction error over 600 s of the reactive demonstrator in the short corridor.\n"
     );
     let mut t = Table::new(["lever", "mode", "successes", "mean time s", "mean speed m/s", "turn reversals/min"])
