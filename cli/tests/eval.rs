@@ -228,7 +228,7 @@ fn eval_paper_levers_compare_each_lever_with_the_papers_recipe() {
         "paper's recipe",
         "the general demonstrator in generated worlds",
         "the reactive demonstrator in generated worlds",
-        "laser noise up to 1.5 m on half the training windows (shipped)",
+        "laser noise up to 1.2 m on 30 % of the training windows (shipped)",
         "laser noise sigma = 1.0 m in the trials, paper's recipe",
         "laser noise sigma = 1.0 m in the trials, shipped",
         "confidence measure (threshold 0.",

@@ -212,7 +212,7 @@ const ROW_PAPER: &str = "paper's recipe: goal-driven demonstrators in the endles
 const ROW_GENERAL: &str = "richer demonstrations, goal-driven: the general demonstrator in generated worlds";
 const ROW_REACTIVE: &str = "richer demonstrations, reactive: the reactive demonstrator in generated worlds";
 const ROW_NOISE_TRAINING: &str =
-    "reactive demonstrations and laser noise up to 1.5 m on half the training windows (shipped)";
+    "reactive demonstrations and laser noise up to 1.2 m on 30 % of the training windows (shipped)";
 const ROW_DYNAMICS_PAPER: &str = "actuator dynamics in the trials, paper's recipe";
 const ROW_DYNAMICS_SHIPPED: &str = "actuator dynamics in the trials, shipped";
 const ROW_DYNAMICS_TRAINED: &str = "actuator dynamics in training and in the trials";
