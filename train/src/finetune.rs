@@ -337,8 +337,8 @@ mod tests {
         let mut laser = vec![norm().laser_mean / -2.0; BEAMS];
         laser.extend(vec![(RANGE_MAX_M as f32 - 4.0) / 2.0; BEAMS]);
         noise.apply(&mut laser, &mut rng);
-        assert!(laser[..BEAMS].iter().all(|&x| x >= -2.0 && x < 1.0));
-        assert!(laser[BEAMS..].iter().all(|&x| x <= 3.0 && x > 0.0));
+        assert!(laser[..BEAMS].iter().all(|&x| (-2.0..1.0).contains(&x)));
+        assert!(laser[BEAMS..].iter().all(|&x| x > 0.0 && x <= 3.0));
         // Without noise for the window, the input is left as it is.
         config.laser_noise_probability = 1e-9;
         let rare = LaserNoise::new(&config, &norm()).unwrap();

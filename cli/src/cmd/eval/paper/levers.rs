@@ -100,6 +100,37 @@ pub fn calibrated_threshold(model: &Model) -> Result<f32> {
     percentile(&errors, 99.0).ok_or_else(|| anyhow!("no full window to calibrate the confidence measure on"))
 }
 
+/// One complex-world row of the levers table: its weights and what its trials add.
+struct Row {
+    title: String,
+    /// Weights files and the modes each runs in.
+    runs: Vec<(PathBuf, Vec<Controller>)>,
+    confidence: bool,
+    dynamics: bool,
+    noise_sigma_m: f64,
+}
+
+impl Row {
+    fn new(title: &str, runs: Vec<(PathBuf, Vec<Controller>)>) -> Self {
+        Self { title: title.to_string(), runs, confidence: false, dynamics: false, noise_sigma_m: 0.0 }
+    }
+
+    /// With the confidence measure at the model's calibrated threshold.
+    fn with_confidence(self) -> Self {
+        Self { confidence: true, ..self }
+    }
+
+    /// With actuator dynamics in the trials.
+    fn with_dynamics(self) -> Self {
+        Self { dynamics: true, ..self }
+    }
+
+    /// With laser noise of this standard deviation in the trials.
+    fn with_noise(self, sigma_m: f64) -> Self {
+        Self { noise_sigma_m: sigma_m, ..self }
+    }
+}
+
 /// The levers' settings; `notes` gets a line for every row skipped.
 pub fn plan(
     base: &Setting,
@@ -127,51 +158,46 @@ pub fn plan(
         let confidence = |p: &Path| threshold_of(p).map(|t| format!("{t:.3}")).unwrap_or_default();
         let reactive_smae = dirs.levers.join("smae-reactive.mmae");
         let mmae_and_smae = |dir: &Path, smae: &Path| {
-            [(mmae(dir), vec![Controller::Zci, Controller::Pgci]), (smae.to_path_buf(), vec![Controller::Smae])]
+            vec![(mmae(dir), vec![Controller::Zci, Controller::Pgci]), (smae.to_path_buf(), vec![Controller::Smae])]
         };
-        let smae_only = |path: &Path| [(path.to_path_buf(), vec![Controller::Smae])];
-        // (row, [(weights, controllers)], confidence, dynamics, laser noise sigma)
-        let rows: Vec<(String, Vec<(PathBuf, Vec<Controller>)>, bool, bool, f64)> = vec![
-            (ROW_PAPER.into(), mmae_and_smae(dirs.baseline, &baseline_smae).into(), false, false, 0.0),
-            (ROW_GENERAL.into(), smae_only(&dirs.levers.join("smae-general.mmae")).into(), false, false, 0.0),
-            (ROW_REACTIVE.into(), mmae_and_smae(dirs.shipped, &reactive_smae).into(), false, false, 0.0),
-            (ROW_NOISE_TRAINING.into(), smae_only(&shipped_smae).into(), false, false, 0.0),
-            (
-                format!("confidence measure (threshold {}), paper's recipe", confidence(&baseline_smae)),
-                smae_only(&baseline_smae).into(),
-                true,
-                false,
-                0.0,
-            ),
-            (
-                format!("confidence measure (threshold {}), shipped", confidence(&shipped_smae)),
-                smae_only(&shipped_smae).into(),
-                true,
-                false,
-                0.0,
-            ),
-            (ROW_DYNAMICS_PAPER.into(), smae_only(&baseline_smae).into(), false, true, 0.0),
-            (ROW_DYNAMICS_SHIPPED.into(), smae_only(&shipped_smae).into(), false, true, 0.0),
-            (ROW_DYNAMICS_TRAINED.into(), smae_only(&dirs.levers.join("smae-dynamics.mmae")).into(), false, true, 0.0),
-            (ROW_SIGMA_PAPER.into(), mmae_and_smae(dirs.baseline, &baseline_smae).into(), false, false, 1.0),
-            (ROW_SIGMA_REACTIVE.into(), smae_only(&reactive_smae).into(), false, false, 1.0),
-            (ROW_SIGMA_SHIPPED.into(), smae_only(&shipped_smae).into(), false, false, 1.0),
+        let smae_only = |path: &Path| vec![(path.to_path_buf(), vec![Controller::Smae])];
+        let rows = [
+            Row::new(ROW_PAPER, mmae_and_smae(dirs.baseline, &baseline_smae)),
+            Row::new(ROW_GENERAL, smae_only(&dirs.levers.join("smae-general.mmae"))),
+            Row::new(ROW_REACTIVE, mmae_and_smae(dirs.shipped, &reactive_smae)),
+            Row::new(ROW_NOISE_TRAINING, smae_only(&shipped_smae)),
+            Row::new(
+                &format!("confidence measure (threshold {}), paper's recipe", confidence(&baseline_smae)),
+                smae_only(&baseline_smae),
+            )
+            .with_confidence(),
+            Row::new(
+                &format!("confidence measure (threshold {}), shipped", confidence(&shipped_smae)),
+                smae_only(&shipped_smae),
+            )
+            .with_confidence(),
+            Row::new(ROW_DYNAMICS_PAPER, smae_only(&baseline_smae)).with_dynamics(),
+            Row::new(ROW_DYNAMICS_SHIPPED, smae_only(&shipped_smae)).with_dynamics(),
+            Row::new(ROW_DYNAMICS_TRAINED, smae_only(&dirs.levers.join("smae-dynamics.mmae"))).with_dynamics(),
+            Row::new(ROW_SIGMA_PAPER, mmae_and_smae(dirs.baseline, &baseline_smae)).with_noise(1.0),
+            Row::new(ROW_SIGMA_REACTIVE, smae_only(&reactive_smae)).with_noise(1.0),
+            Row::new(ROW_SIGMA_SHIPPED, smae_only(&shipped_smae)).with_noise(1.0),
         ];
-        for (row, runs, with_confidence, dynamics, noise_sigma_m) in rows {
-            for (path, controllers) in runs {
+        for row in rows {
+            for (path, controllers) in row.runs {
                 let Some(model) = models.load(&path)? else {
-                    missing_file(&path, &row, notes);
+                    missing_file(&path, &row.title, notes);
                     continue;
                 };
-                let confidence = if with_confidence { threshold_of(&path) } else { None };
+                let confidence = if row.confidence { threshold_of(&path) } else { None };
                 for controller in controllers {
                     settings.push(Setting {
                         section: Section::Levers,
                         world,
                         controller,
-                        noise_sigma_m,
+                        noise_sigma_m: row.noise_sigma_m,
                         poses: poses.clone(),
-                        lever: Some(LeverRun { row: row.clone(), model, confidence, dynamics }),
+                        lever: Some(LeverRun { row: row.title.clone(), model, confidence, dynamics: row.dynamics }),
                         ..base.clone()
                     });
                 }
