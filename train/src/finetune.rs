@@ -9,7 +9,7 @@
 
 use crate::autoencoder::{Activations, Autoencoder, BackwardScratch, Kind, backward};
 use crate::config::Finetune;
-use crate::data::{COMMAND_DIM, LASER_DIM, Normalisation, SEQUENCE_LENGTH, Windows};
+use crate::data::{COMMAND_DIM, LASER_DIM, Normalisation, Normalise, SEQUENCE_LENGTH, Windows};
 use crate::matrix::Mat;
 use mmae_sim::laser::{BEAMS, RANGE_MAX_M};
 use rand::seq::SliceRandom;
@@ -121,8 +121,8 @@ impl LaserNoise {
         (config.laser_noise_probability > 0.0 && config.laser_noise_sigma_m > 0.0).then(|| Self {
             probability: config.laser_noise_probability,
             sigma_max: config.laser_noise_sigma_m / norm.laser_std,
-            lo: (0.0 - norm.laser_mean) / norm.laser_std,
-            hi: (RANGE_MAX_M as f32 - norm.laser_mean) / norm.laser_std,
+            lo: norm.laser(0.0),
+            hi: norm.laser(RANGE_MAX_M as f32),
         })
     }
 
