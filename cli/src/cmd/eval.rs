@@ -50,7 +50,8 @@ enum Sub {
     /// and that stream through the robot's controller core with its dropout policy. `levers`:
     /// each lever beyond the paper's recipe against it in the complex world (the demonstrators,
     /// laser noise in training, the confidence measure, actuator dynamics, and the models at
-    /// sigma = 1.0 m) and the frame-dropout model on the missing-frame cases, with time to collision, speed and turn reversals.
+    /// sigma = 1.0 m) and the frame-dropout model on the missing-frame cases, with time to
+    /// collision, speed and turn reversals.
     ///
     /// The complex world is read from `--worlds` (complex.yaml; its poses from complex.poses
     /// there, else the ten of the paper's table). The report folder gets README.md (the tables,

@@ -262,8 +262,9 @@ pub fn table(r: &Results, md: &mut String) {
          Mean time is the mean time to collision or to the cap; turn reversals per minute count how often the \
          commanded turn flips from left to right or back (beyond 0.1 rad/s), the zig-zag a real P3-DX shows when \
          its motors lag the commands. The laser-noise rows add Gaussian noise of sigma = 1.0 m to every \
-         range in the trials, the strongest of Table 3. Confidence thresholds are the 99th percentile of each model's laser \
-         reconstruction error over 600 s of the reactive demonstrator in the short corridor.\n"
+         range in the trials, the strongest of Table 3. Confidence thresholds are the 99th percentile of \
+         each model's laser reconstruction error over 600 s of the reactive demonstrator in the short \
+         corridor.\n"
     );
     let mut t = Table::new(["lever", "mode", "successes", "mean time s", "mean speed m/s", "turn reversals/min"])
         .left_aligned(2);
