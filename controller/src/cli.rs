@@ -35,8 +35,11 @@ enum PrecisionArg {
 }
 
 /// Runs a trained multimodal deep autoencoder on the laser scans and publishes velocity
-/// commands, 10 times a second. Missing or stale scans degrade the command and, when too many
-/// are missing, stop the robot until a full window of fresh scans has arrived.
+/// commands, a step per frame about 100 ms apart: a fresh scan steps the network as soon as it
+/// arrives once min_frame_spacing_s (0.09 s) has passed since the scan of the previous step,
+/// whatever the scanner's rate; with no scan within frame_deadline_s (0.15 s) the frame is
+/// missing. Missing or stale scans degrade the command and, when too many are missing, stop the
+/// robot until a full window of fresh scans has arrived.
 ///
 /// Under systemd (Type=notify) it reports READY=1 once the weights and iceoryx2 are up,
 /// WATCHDOG=1 every cycle and STATUS= once a second; SIGTERM publishes a stop and exits 0.
@@ -150,8 +153,13 @@ fn run(args: Args) -> Result<()> {
     let _guard = waitset
         .attach_notification(&ports.scans)
         .map_err(|e| anyhow::anyhow!("attaching the scan subscriber: {e:?}"))?;
-    let mut daemon = Daemon::new(&ports, core, MonotonicClock, config.period_s);
-    tracing::info!(prefix = services.prefix(), period_s = config.period_s, "controller running");
+    let mut daemon = Daemon::new(&ports, core, MonotonicClock);
+    tracing::info!(
+        prefix = services.prefix(),
+        min_frame_spacing_s = config.min_frame_spacing_s,
+        frame_deadline_s = config.frame_deadline_s,
+        "controller running: a step per fresh scan, frames at least min_frame_spacing_s apart"
+    );
     let _ = sd_notify::notify(&[NotifyState::Ready, NotifyState::Status("running, waiting for scans")]);
 
     let mut was_stopped = true;

@@ -11,11 +11,21 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
-    /// Control period in seconds (the network was trained at 10 Hz).
+    /// The network's frame period in seconds (it was trained at 10 Hz): a missing frame stands
+    /// for this long, so missing frames are entered this far apart.
     pub period_s: f64,
-    /// A scan older than this at a tick counts as missing, in seconds. A scan's stamp is when
-    /// the LMS200 measured it; at 38400 baud its telegram takes 97 ms on the line, and a tick
-    /// may come up to one period after it arrived, so a fresh scan can be 200 ms old.
+    /// A fresh scan steps the network as soon as it arrives once its stamp is at least this
+    /// long after the stamp of the scan used at the previous step, in seconds.
+    pub min_frame_spacing_s: f64,
+    /// A frame is missing when no scan arrived this long after the previous frame, in seconds;
+    /// the network then steps with the missing frame.
+    pub frame_deadline_s: f64,
+    /// A scan stamped further than this in the future is refused, in seconds.
+    pub max_future_stamp_s: f64,
+    /// A scan older than this when the network steps with it counts as missing, in seconds.
+    /// A scan's stamp is when the LMS200 measured it; at 38400 baud its telegram takes 97 ms
+    /// on the line, and a scan that came too soon after the previous frame waits for the frame
+    /// deadline.
     pub stale_after_s: f64,
     /// A scan with more than this fraction of invalid beams (NaN, negative, out of range; a beam
     /// with no return is free space, not invalid) counts as missing (0..1).
@@ -41,6 +51,9 @@ impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
             period_s: 0.1,
+            min_frame_spacing_s: 0.09,
+            frame_deadline_s: 0.15,
+            max_future_stamp_s: 0.05,
             stale_after_s: 0.25,
             max_invalid_fraction: 0.2,
             dropout: DropoutConfig::default(),
@@ -85,11 +98,20 @@ impl ControllerConfig {
         let bad = |key, value: &dyn std::fmt::Display, requirement| {
             Err(ConfigError::Invalid { key, value: value.to_string(), requirement })
         };
-        if !(self.period_s > 0.0 && self.period_s <= 10.0) {
-            return bad("period_s", &self.period_s, "must be in (0, 10] seconds");
+        if !(self.min_frame_spacing_s >= 0.001 && self.min_frame_spacing_s <= 10.0) {
+            return bad("min_frame_spacing_s", &self.min_frame_spacing_s, "must be in [0.001, 10] seconds");
         }
-        if !(self.stale_after_s > 0.0) {
-            return bad("stale_after_s", &self.stale_after_s, "must be positive");
+        if !(self.period_s >= self.min_frame_spacing_s && self.period_s <= 10.0) {
+            return bad("period_s", &self.period_s, "must be in [min_frame_spacing_s, 10] seconds");
+        }
+        if !(self.frame_deadline_s > self.period_s && self.frame_deadline_s <= 10.0) {
+            return bad("frame_deadline_s", &self.frame_deadline_s, "must be above period_s and at most 10 seconds");
+        }
+        if !(self.max_future_stamp_s >= 0.0 && self.max_future_stamp_s <= 10.0) {
+            return bad("max_future_stamp_s", &self.max_future_stamp_s, "must be in [0, 10] seconds");
+        }
+        if !(self.stale_after_s > 0.0 && self.stale_after_s <= 60.0) {
+            return bad("stale_after_s", &self.stale_after_s, "must be in (0, 60] seconds");
         }
         if !(0.0..=1.0).contains(&self.max_invalid_fraction) {
             return bad("max_invalid_fraction", &self.max_invalid_fraction, "must be in 0..1");
@@ -117,10 +139,19 @@ impl ControllerConfig {
         let d = Self::default();
         format!(
             "# mmae-controller configuration; every key is optional.\n\
-             # Control period, seconds (the network was trained at 10 Hz).\n\
+             # The network's frame period, seconds (it was trained at 10 Hz); a missing frame\n\
+             # stands for this long.\n\
              period_s = {}\n\
-             # A scan older than this at a tick counts as missing, seconds (at 38400 baud a scan\n\
-             # spends 97 ms on the line, then waits up to one period for the tick).\n\
+             # A fresh scan steps the network as soon as it arrives once its stamp is this long\n\
+             # after the stamp of the scan used at the previous step, seconds.\n\
+             min_frame_spacing_s = {}\n\
+             # A frame is missing when no scan arrived this long after the previous frame,\n\
+             # seconds; the network then steps with the missing frame.\n\
+             frame_deadline_s = {}\n\
+             # A scan stamped further than this in the future is refused, seconds.\n\
+             max_future_stamp_s = {}\n\
+             # A scan older than this when the network steps with it counts as missing, seconds\n\
+             # (at 38400 baud a scan spends 97 ms on the line before it arrives).\n\
              stale_after_s = {}\n\
              # A scan with more than this fraction of invalid beams (NaN, negative, out of range;\n\
              # a beam with no return, +inf, is free space) counts as missing (0..1).\n\
@@ -143,6 +174,9 @@ impl ControllerConfig {
              # The newest frame missing more often than this in a row stops the robot.\n\
              max_newest_missing_in_a_row = {}\n",
             d.period_s,
+            d.min_frame_spacing_s,
+            d.frame_deadline_s,
+            d.max_future_stamp_s,
             d.stale_after_s,
             d.max_invalid_fraction,
             d.min_linear_mps,

@@ -1,7 +1,8 @@
-//! The controller's decision for one control tick, free of I/O and of time sources: given the
-//! tick's time and the newest scan received since the last tick, it cleans the scan, applies the
-//! frame-dropout policy, steps the engine and says what to publish. The daemon and the
-//! deterministic tests drive the same code.
+//! The controller's decision for one step of the network, free of I/O and of time sources:
+//! given the step's time and its scan (or none: a missing frame), it cleans the scan, applies
+//! the frame-dropout policy, steps the engine and says what to publish. When to step is the
+//! [`schedule`](crate::schedule)'s business; the daemon, the evaluation and the deterministic
+//! tests drive the same code.
 
 use crate::config::ControllerConfig;
 use crate::policy::{Decision, DropoutPolicy};
@@ -88,6 +89,11 @@ impl ControllerCore {
         }
     }
 
+    /// The configuration it runs with.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
     /// The counters so far.
     pub fn stats(&self) -> &CoreStats {
         &self.stats
@@ -133,7 +139,7 @@ impl ControllerCore {
         invalid
     }
 
-    /// One control tick at `now_ns` with the newest scan received since the previous tick.
+    /// One step of the network at `now_ns` with the scan of this frame (`None`: missing).
     pub fn tick(&mut self, now_ns: u64, newest: Option<&LaserScan>) -> TickResult {
         self.stats.ticks += 1;
         let stale_ns = (self.config.stale_after_s * 1e9) as u64;

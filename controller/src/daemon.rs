@@ -1,12 +1,14 @@
-//! The controller daemon's wiring: iceoryx2 in and out, the 10 Hz schedule, systemd.
+//! The controller daemon's wiring: iceoryx2 in and out, the frame schedule, systemd.
 //!
-//! The loop waits on an iceoryx2 WaitSet for scans, with a timeout that ends at the next
-//! absolute tick deadline (`start + k * period`), so it never busy-polls and never drifts.
-//! Between ticks it only keeps the newest scan; at each deadline it runs one
-//! [`ControllerCore::tick`] and publishes the command (and, once a second, its status).
+//! The loop waits on an iceoryx2 WaitSet for scans, with a timeout that ends at the next frame
+//! deadline, so it never busy-polls. Every scan that arrives goes to the
+//! [`ScheduledController`], which steps the network as soon as the scan is due (see
+//! [`schedule`](crate::schedule)) or at the deadline with a missing frame; each step's command
+//! is published at once (and, once a second, the status).
 
 use crate::clock::Clock;
 use crate::core::{ControllerCore, TickResult};
+use crate::schedule::{ScheduleStats, ScheduledController};
 use iceoryx2::prelude::*;
 use mmae_ipc::{
     LaserScan, LifecycleState, NodeStatus, Publisher, Services, Subscriber, VelocityCommand, create_node, node_names,
@@ -55,17 +57,12 @@ impl Ports {
     }
 }
 
-/// The running daemon: ports, core, schedule and counters.
+/// The running daemon: ports, the scheduled core and counters.
 pub struct Daemon<'p, C: Clock> {
     ports: &'p Ports,
-    core: ControllerCore,
+    controller: ScheduledController,
     clock: C,
-    period_ns: u64,
-    next_deadline_ns: u64,
-    /// The newest scan received since the last tick.
-    newest: Option<LaserScan>,
     status: NodeStatus,
-    missed_deadlines: u64,
     messages_in: u64,
     messages_out: u64,
     faults: u64,
@@ -75,27 +72,23 @@ pub struct Daemon<'p, C: Clock> {
 /// What one pass of the loop did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Cycle {
-    /// Woken before the deadline (a scan arrived); nothing published.
+    /// Woken (a scan arrived, or the wait timed out) with no step due; nothing published.
     Waited,
-    /// A tick ran and published this.
+    /// The network stepped and this was published.
     Ticked(TickResult),
 }
 
 impl<'p, C: Clock> Daemon<'p, C> {
-    /// A daemon whose first tick is one period from now.
-    pub fn new(ports: &'p Ports, core: ControllerCore, clock: C, period_s: f64) -> Self {
+    /// A daemon whose schedule starts now: the first missing frame is due one frame deadline
+    /// from now, the first scan steps at once.
+    pub fn new(ports: &'p Ports, core: ControllerCore, clock: C) -> Self {
         let now = clock.now_ns();
-        let period_ns = (period_s * 1e9) as u64;
         let status = NodeStatus::new(node_names::CONTROLLER, std::process::id(), now);
         Self {
             ports,
-            core,
+            controller: ScheduledController::new(core, now),
             clock,
-            period_ns,
-            next_deadline_ns: now + period_ns,
-            newest: None,
             status,
-            missed_deadlines: 0,
             messages_in: 0,
             messages_out: 0,
             faults: 0,
@@ -105,17 +98,22 @@ impl<'p, C: Clock> Daemon<'p, C> {
 
     /// The core (for its counters).
     pub fn core(&self) -> &ControllerCore {
-        &self.core
+        self.controller.core()
     }
 
-    /// Takes every scan waiting, keeping the newest.
+    /// The schedule's counters.
+    pub fn schedule_stats(&self) -> &ScheduleStats {
+        self.controller.stats()
+    }
+
+    /// Hands every scan waiting in iceoryx2 to the schedule (the newest is kept).
     fn drain(&mut self) {
         let _ = self.ports.scans.take_events();
         loop {
             match self.ports.scans.receive() {
                 Ok(Some(sample)) => {
                     self.messages_in += 1;
-                    self.newest = Some(*sample);
+                    self.controller.on_scan(&sample);
                 }
                 Ok(None) => break,
                 Err(_) => {
@@ -126,43 +124,36 @@ impl<'p, C: Clock> Daemon<'p, C> {
         }
     }
 
-    /// Runs the tick due at the current deadline and publishes its command.
-    pub fn tick_now(&mut self) -> TickResult {
+    /// Takes the scans waiting and, if a step is due now, steps and publishes its command.
+    pub fn poll(&mut self) -> Option<TickResult> {
         self.drain();
         let now = self.clock.now_ns();
-        let result = self.core.tick(now, self.newest.as_ref());
-        self.newest = None;
+        let result = self.controller.poll(now)?;
         match self.ports.commands.send(&result.command) {
             Ok(_) => self.messages_out += 1,
             Err(_) => self.faults += 1,
         }
-        // The next deadline on the absolute schedule; deadlines already passed are missed.
-        self.next_deadline_ns += self.period_ns;
-        while self.next_deadline_ns <= now {
-            self.next_deadline_ns += self.period_ns;
-            self.missed_deadlines += 1;
-        }
         if now.saturating_sub(self.last_status_ns) >= 1_000_000_000 {
             self.publish_status(now, None);
         }
-        result
+        Some(result)
     }
 
-    /// Waits for scans until the next deadline, then ticks. `waitset` has `ports.scans`
-    /// attached.
+    /// Waits for a scan or the next frame deadline, whichever comes first, then steps if a
+    /// step is due. `waitset` has `ports.scans` attached.
     pub fn cycle(&mut self, waitset: &WaitSet<ipc::Service>) -> Result<Cycle, DaemonError> {
+        if let Some(result) = self.poll() {
+            return Ok(Cycle::Ticked(result));
+        }
         let now = self.clock.now_ns();
-        if now < self.next_deadline_ns {
-            let timeout = Duration::from_nanos(self.next_deadline_ns - now);
+        let deadline = self.controller.next_deadline_ns();
+        if now < deadline {
+            let timeout = Duration::from_nanos(deadline - now);
             waitset
                 .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
                 .map_err(|e| DaemonError::Wait(format!("{e:?}")))?;
-            self.drain();
-            if self.clock.now_ns() < self.next_deadline_ns {
-                return Ok(Cycle::Waited);
-            }
         }
-        Ok(Cycle::Ticked(self.tick_now()))
+        Ok(self.poll().map_or(Cycle::Waited, Cycle::Ticked))
     }
 
     /// Publishes the node status.
@@ -170,12 +161,12 @@ impl<'p, C: Clock> Daemon<'p, C> {
         let s = &mut self.status;
         s.stamp_ns = now;
         s.seq += 1;
-        s.cycles = self.core.stats().ticks;
-        s.missed_deadlines = self.missed_deadlines;
+        s.cycles = self.controller.core().stats().ticks;
+        s.missed_deadlines = self.controller.stats().frames_missing;
         s.faults = self.faults;
         s.messages_in = self.messages_in;
         s.messages_out = self.messages_out;
-        let stopped = self.core.is_stopped();
+        let stopped = self.controller.core().is_stopped();
         s.set_state(state.unwrap_or(if stopped { LifecycleState::Degraded } else { LifecycleState::Running }));
         s.flags = if stopped { status_flags::OUTPUT_SAFE_STOP | status_flags::INPUT_STALE } else { 0 };
         if self.ports.status.send(s).is_err() {
@@ -187,26 +178,30 @@ impl<'p, C: Clock> Daemon<'p, C> {
     /// Publishes a deliberate stop and a final status (on shutdown).
     pub fn stop(&mut self) {
         let now = self.clock.now_ns();
-        let stop = self.core.stop_command(now);
+        let stop = self.controller.core_mut().stop_command(now);
         let _ = self.ports.commands.send(&stop);
         self.publish_status(now, Some(LifecycleState::Stopped));
     }
 
     /// A one-line summary for logs and systemd's STATUS=.
     pub fn summary(&self) -> String {
-        let s = self.core.stats();
+        let s = self.controller.core().stats();
+        let q = self.controller.stats();
         format!(
-            "{} ticks: {} fresh, {} missing (none {}, stale {}, repeated {}, invalid {}), {} degraded, {} stopped; {} missed deadlines",
+            "{} steps: {} fresh, {} missing (no scan by the deadline {}, stale {}, invalid {}), {} degraded, {} stopped; \
+             {} scans received, {} skipped for a newer one, {} late, {} stamped in the future",
             s.ticks,
             s.fresh,
             s.no_scan + s.stale + s.repeated + s.too_many_invalid,
             s.no_scan,
             s.stale,
-            s.repeated,
             s.too_many_invalid,
             s.degraded,
             s.stopped,
-            self.missed_deadlines
+            q.scans_received,
+            q.scans_skipped,
+            q.scans_late,
+            q.scans_future
         )
     }
 }

@@ -1,4 +1,4 @@
-//! Allocations of a whole controller cycle (drain scans, tick, publish), with real iceoryx2
+//! Allocations of a whole controller cycle (drain scans, schedule, step, publish), with real iceoryx2
 //! ports. The engine and the core allocate nothing; iceoryx2 0.10 allocates once per published
 //! sample (see the mmae-ipc crate doc), and that is all a cycle may allocate.
 
@@ -54,7 +54,7 @@ fn a_cycle_allocates_only_the_iceoryx2_sample_of_each_publish() {
     let bytes = mmae_weights::to_bytes(&Model::random(ModelKind::Smae, false, (64, 8, 48), 3)).unwrap();
     let engine = Engine::load(&bytes, EngineConfig::new(Mode::Smae)).unwrap();
     let clock = SimClock::new(1_000_000_000);
-    let mut daemon = Daemon::new(&ports, ControllerCore::new(engine, ControllerConfig::default()), clock.clone(), 0.1);
+    let mut daemon = Daemon::new(&ports, ControllerCore::new(engine, ControllerConfig::default()), clock.clone());
     let mut scan = LaserScan::new_lms200(0, 0);
     scan.range_max_m = 10.0;
     scan.ranges_m.fill(2.0);
@@ -65,8 +65,8 @@ fn a_cycle_allocates_only_the_iceoryx2_sample_of_each_publish() {
         scan.seq = k + 1;
         scan.stamp_ns = clock.now_ns() - 5_000_000;
         publish_scan(&scans, &scan).unwrap();
-        let (result, n) = counted(|| daemon.tick_now());
-        assert_eq!(result.command.seq, k + 1);
+        let (result, n) = counted(|| daemon.poll());
+        assert_eq!(result.expect("a fresh scan 100 ms after the last steps at once").command.seq, k + 1);
         // Whether this cycle also published the once-a-second status.
         let with_status = status.receive().unwrap().is_some();
         if k >= 20 {
