@@ -17,6 +17,7 @@ use iceoryx2::prelude::*;
 use mmae_driver_bridge::emulator::pty::PtyPort;
 use mmae_driver_bridge::lms200::Lms200Emulator;
 use mmae_driver_bridge::lms200::command::{BaudRate, OperatingMode, Request};
+use mmae_driver_bridge::lms200::scan::encode_scan;
 use mmae_driver_bridge::lms200::telegram::{ADDRESS_TO_SCANNER, encode_telegram};
 use mmae_ipc::{
     LaserScan, LifecycleState, NodeStatus, Services, Subscriber, open_scan, open_status, scan_flags, status_flags,
@@ -61,7 +62,6 @@ impl Line {
             let mut lms = lms;
             let start = Instant::now();
             let mut buf = [0u8; 4096];
-            let mut out = Vec::new();
             while !q.load(Ordering::Relaxed) {
                 let now = start.elapsed().as_secs_f64();
                 {
@@ -73,35 +73,39 @@ impl Line {
                         port.plug_in().expect("a new pty");
                     }
                 }
-                let same_rate = port.host_baud() == Some(lms.baud_rate());
                 let n = port.read(&mut buf).unwrap_or(0);
                 // At the wrong rate the scanner hears garbage: ignore it.
-                if n > 0 && same_rate {
-                    out.clear();
-                    lms.receive(&buf[..n], now, &mut out);
-                    let _ = port.write(&out);
+                if n > 0 && port.host_baud() == Some(lms.baud_rate()) {
+                    lms.receive(&buf[..n], now);
                 }
-                if lms.scan_due(now) {
-                    out.clear();
-                    lms.send_scan(&ranges(), now, &mut out);
+                while let Some(sweep) = lms.next_sweep(now).filter(|s| s.start_s <= now) {
+                    let mut telegram = Vec::new();
+                    encode_scan(&ranges(), lms.units(), 0, &mut telegram);
                     let mut ctl = c.lock().unwrap();
                     ctl.scans_sent += 1;
                     if ctl.corrupt_every > 0 && ctl.scans_sent.is_multiple_of(ctl.corrupt_every) {
-                        out[200] ^= 0x04;
+                        telegram[200] ^= 0x04;
                         ctl.corrupted += 1;
                     }
-                    out.extend_from_slice(&ctl.garbage);
+                    telegram.extend_from_slice(&ctl.garbage);
                     drop(ctl);
-                    if port.host_baud() == Some(lms.baud_rate()) {
-                        let _ = port.write(&out);
-                    }
+                    lms.send_scan_bytes(sweep, &telegram);
                 }
+                let host = port.host_baud();
+                let mut out = Vec::new();
+                lms.transmit_with_rate(now, |bytes, rate| {
+                    if host == Some(rate) {
+                        out.extend_from_slice(bytes);
+                    }
+                });
+                let _ = port.write(&out);
                 {
                     let mut ctl = c.lock().unwrap();
                     ctl.streaming = lms.is_streaming();
                     ctl.baud = lms.baud_rate();
                 }
-                std::thread::sleep(Duration::from_millis(2));
+                let next = lms.next_event_s(now).map_or(0.002, |t| (t - now).clamp(0.0, 0.002));
+                std::thread::sleep(Duration::from_secs_f64(next));
             }
         });
         Line { control, quit, thread: Some(thread) }
@@ -371,13 +375,13 @@ fn laser_driver_process_finds_a_scanner_already_streaming_at_38400() {
     let symlink = dir.path().join("lms200");
     // An earlier session left the scanner at 38400 baud, streaming.
     let mut lms = Lms200Emulator::new();
-    let mut out = Vec::new();
     let requests =
         [Request::SwitchMode(OperatingMode::Baud(BaudRate::B38400)), Request::SwitchMode(OperatingMode::ContinuousAll)];
     for (t_s, request) in [0.0, 0.1].into_iter().zip(requests) {
         let mut bytes = Vec::new();
         encode_telegram(ADDRESS_TO_SCANNER, &request.payload(), &mut bytes).unwrap();
-        lms.receive(&bytes, t_s, &mut out);
+        lms.receive(&bytes, t_s);
+        lms.transmit(t_s + 0.05, &mut Vec::new());
     }
     assert!(lms.is_streaming() && lms.baud_rate() == 38400);
     let prefix = prefix("streaming");

@@ -12,8 +12,9 @@ use std::time::Duration;
 
 use mmae_driver_bridge::laser_driver::{Connector, LaserDriver, LaserDriverConfig, Outputs, Phase, Port};
 use mmae_driver_bridge::lms200::command::{BaudRate, OperatingMode, Request};
+use mmae_driver_bridge::lms200::scan::encode_scan;
 use mmae_driver_bridge::lms200::telegram::{ADDRESS_TO_SCANNER, encode_telegram};
-use mmae_driver_bridge::lms200::{Lms200Emulator, Units};
+use mmae_driver_bridge::lms200::{Lms200Emulator, OutputTiming, SentScan, Units};
 use mmae_ipc::{Clock, LaserScan, LifecycleState, NodeStatus, SimClock, scan_flags, status_flags};
 
 const MS: u64 = 1_000_000;
@@ -37,6 +38,8 @@ struct Bench {
     scans_on_line: u64,
     corrupted: u64,
     open_times_ns: Vec<u64>,
+    /// Every scan telegram put on the line, with its sweep's true measurement time.
+    sent: Vec<SentScan>,
 }
 
 impl Bench {
@@ -59,6 +62,7 @@ impl Bench {
             scans_on_line: 0,
             corrupted: 0,
             open_times_ns: Vec::new(),
+            sent: Vec::new(),
         }))
     }
 
@@ -70,13 +74,39 @@ impl Bench {
     fn prepare(&mut self, request: Request) {
         let mut bytes = Vec::new();
         encode_telegram(ADDRESS_TO_SCANNER, &request.payload(), &mut bytes).unwrap();
-        let mut out = Vec::new();
         let now = self.now_s();
-        self.lms.receive(&bytes, now, &mut out);
-        // Long enough for the reply to be out and a rate change to take effect.
+        self.lms.receive(&bytes, now);
+        // Long enough for the reply to be out and a rate change to take effect; the reply went
+        // to the earlier driver.
         self.clock.advance(100 * MS);
         let now = self.now_s();
-        self.lms.scan_due(now);
+        self.lms.transmit(now, &mut Vec::new());
+    }
+
+    /// Puts the telegrams of the sweeps due by now on the line (damaged as asked) and moves
+    /// the bytes on the line by now to the host, if it listens at their rate.
+    fn pump(&mut self) {
+        let now = self.now_s();
+        while let Some(sweep) = self.lms.next_sweep(now).filter(|s| s.start_s <= now) {
+            let mut telegram = Vec::new();
+            encode_scan(&self.ranges, self.lms.units(), 0, &mut telegram);
+            self.scans_on_line += 1;
+            if self.corrupt_every > 0 && self.scans_on_line.is_multiple_of(self.corrupt_every) {
+                telegram[100] ^= 0x10;
+                self.corrupted += 1;
+            }
+            telegram.extend_from_slice(&self.garbage);
+            let sent = self.lms.send_scan_bytes(sweep, &telegram);
+            self.sent.push(sent);
+        }
+        let host = self.host_baud;
+        let to_host = &mut self.to_host;
+        self.lms.transmit_with_rate(now, |bytes, rate| {
+            // At the wrong rate the host hears nothing useful.
+            if rate == host {
+                to_host.extend(bytes);
+            }
+        });
     }
 
     fn unplug(&mut self, for_ns: u64) {
@@ -103,24 +133,10 @@ impl Port for MemPort {
             return Err(gone());
         }
         if b.to_host.is_empty() {
-            // Up to 10 ms of line time, 1 ms at a time, until the scanner has a scan out.
+            // Up to 10 ms of line time, 1 ms at a time, until bytes are on the line.
             for _ in 0..10 {
-                let now = b.now_s();
-                if b.lms.scan_due(now) {
-                    let mut out = Vec::new();
-                    let ranges = b.ranges;
-                    b.lms.send_scan(&ranges, now, &mut out);
-                    b.scans_on_line += 1;
-                    if b.corrupt_every > 0 && b.scans_on_line.is_multiple_of(b.corrupt_every) {
-                        out[100] ^= 0x10;
-                        b.corrupted += 1;
-                    }
-                    let garbage = b.garbage.clone();
-                    out.extend(garbage);
-                    // At the wrong rate the host hears nothing useful.
-                    if b.host_baud == b.lms.baud_rate() {
-                        b.to_host.extend(out);
-                    }
+                b.pump();
+                if !b.to_host.is_empty() {
                     break;
                 }
                 b.clock.advance(MS);
@@ -140,13 +156,10 @@ impl Port for MemPort {
         }
         b.clock.advance(MS);
         // Let a rate change the scanner answered earlier take effect by now.
-        let now = b.now_s();
-        b.lms.scan_due(now);
+        b.pump();
         if b.host_baud == b.lms.baud_rate() {
             let now = b.now_s();
-            let mut out = Vec::new();
-            b.lms.receive(bytes, now, &mut out);
-            b.to_host.extend(out);
+            b.lms.receive(bytes, now);
         }
         Ok(())
     }
@@ -270,7 +283,7 @@ fn run(
     drop(driver);
     // A rate change answered last takes effect once its reply is on the line.
     let later = bench.borrow().now_s() + 1.0;
-    bench.borrow().lms.scan_due(later);
+    bench.borrow_mut().lms.transmit(later, &mut Vec::new());
     let scans = scans.borrow().clone();
     let statuses = statuses.borrow().clone();
     Run { bench, scans, statuses, counters, phase }
@@ -315,7 +328,7 @@ fn intervals_ms(scans: &[LaserScan]) -> Vec<f64> {
 }
 
 #[test]
-fn laser_driver_starts_from_power_on_and_streams_at_38400_and_10_hz() {
+fn laser_driver_starts_from_power_on_and_streams_at_38400_and_9_4_hz() {
     let r = run(test_config(), |_| {}, 30, no_hook(), 60);
     assert_eq!(r.scans.len(), 30);
     assert_eq!(r.counters.sessions, 1);
@@ -332,9 +345,10 @@ fn laser_driver_starts_from_power_on_and_streams_at_38400_and_10_hz() {
         assert_eq!(scan.range_max_m, LaserScan::LMS200_MM_MODE_RANGE_MAX_M);
         scan.validate().unwrap();
     }
-    // 372 bytes of 10 bits at 38400 baud: 96.9 ms per scan (simulated time, exact).
+    // 372 bytes of 10 bits at 38400 baud are 96.9 ms on the line; the next telegram starts
+    // with the next sweep after that, eight sweeps of 13.3 ms on (simulated time, exact).
     for dt in intervals_ms(&r.scans) {
-        assert!((dt - 96.875).abs() < 2.0, "interval {dt} ms");
+        assert!((dt - 8000.0 / 75.0).abs() < 1.01, "interval {dt} ms");
     }
     let connected =
         r.statuses.iter().find(|s| s.flags & status_flags::DEVICE_CONNECTED != 0).expect("a connected report");
@@ -366,12 +380,48 @@ fn laser_driver_finds_a_scanner_left_streaming_at_38400() {
 
 #[test]
 fn laser_driver_runs_at_500k_and_9600() {
-    for (baud, period_ms) in [(500_000, 1000.0 / 75.0), (9600, 387.5)] {
+    // At 500 kBd every sweep of the 75 Hz mirror; at 9600 baud the 387.5 ms telegram spans 30.
+    for (baud, period_ms) in [(500_000, 1000.0 / 75.0), (9600, 30_000.0 / 75.0)] {
         let r = run(LaserDriverConfig { baud, ..test_config() }, |_| {}, 12, no_hook(), 60);
         assert_eq!(r.scans.len(), 12, "{baud}");
         for dt in intervals_ms(&r.scans) {
-            assert!((dt - period_ms).abs() < 2.0, "{baud} baud: interval {dt} ms");
+            assert!((dt - period_ms).abs() < 1.01, "{baud} baud: interval {dt} ms");
         }
+    }
+}
+
+/// Each published scan against the sweep it carries (the latest measured no later than its
+/// stamp; telegrams are at least a sweep apart): the driver's stamp less the sweep's true
+/// measurement time, ms.
+fn stamp_errors_ms(r: &Run) -> Vec<f64> {
+    let b = r.bench.borrow();
+    r.scans
+        .iter()
+        .map(|scan| {
+            let t = scan.stamp_ns as f64 / 1e9;
+            let sweep = b.sent.iter().filter(|s| s.sweep.measured_s <= t + 1e-6).last().expect("a sweep before it");
+            (t - sweep.sweep.measured_s) * 1e3
+        })
+        .collect()
+}
+
+#[test]
+fn scan_stamps_are_the_sweeps_measurement_times() {
+    for baud in [38400, 500_000] {
+        let r = run(LaserDriverConfig { baud, ..test_config() }, |_| {}, 40, no_hook(), 60);
+        let errors = stamp_errors_ms(&r);
+        assert_eq!(errors.len(), 40);
+        // The host reads every millisecond of simulated time: the last byte is seen up to 1 ms
+        // after it is on the line, never before.
+        assert!(errors.iter().all(|e| (-0.01..1.0).contains(e)), "{baud} baud: {errors:?}");
+    }
+    // Telegrams back to back carry a sweep completed up to one revolution before they start.
+    let prepare = |b: &mut Bench| b.lms = Lms200Emulator::with_timing(OutputTiming::FreeLine);
+    let r = run(test_config(), prepare, 40, no_hook(), 60);
+    let errors = stamp_errors_ms(&r);
+    assert!(errors.iter().all(|e| (-0.01..1000.0 / 75.0 + 1.0).contains(e)), "{errors:?}");
+    for dt in intervals_ms(&r.scans) {
+        assert!((dt - 96.875).abs() < 1.0, "interval {dt} ms");
     }
 }
 
@@ -429,7 +479,8 @@ fn laser_driver_reopens_a_stalled_scanner() {
     let hook: Hook = Box::new(|n, b| {
         if n == 10 {
             // Power cycle: the scanner is back at 9600 and silent.
-            b.lms.reset();
+            let now = b.now_s();
+            b.lms.reset(now);
         }
     });
     let r = run(test_config(), |_| {}, 20, hook, 120);

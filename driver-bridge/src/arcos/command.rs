@@ -68,6 +68,9 @@ pub mod id {
     pub const VEL2: u8 = 32;
     /// Int: host serial rate, 0 = 9600, 1 = 19200, 2 = 38400, 3 = 57600, 4 = 115200.
     pub const HOSTBAUD: u8 = 50;
+
+    /// The host serial rates of HOSTBAUD, by index.
+    pub const HOST_BAUD_RATES: [u32; 5] = [9600, 19200, 38400, 57600, 115200];
     /// Emergency stop, overriding the deceleration.
     pub const ESTOP: u8 = 55;
 
@@ -216,6 +219,14 @@ pub enum Command<'a> {
     SetAccel(i32),
     /// SETRA: rotational acceleration (positive) or deceleration (negative), deg/s².
     SetRotAccel(i32),
+    /// MOVE: translate this far (mm, negative backwards), then stop.
+    Move(i32),
+    /// HEAD: turn to this heading of the odometry frame, degrees.
+    Head(i32),
+    /// DHEAD: turn by this many degrees from the current heading.
+    DeltaHead(i32),
+    /// HOSTBAUD: switch the host serial line to a rate index (0 = 9600 .. 4 = 115200).
+    HostBaud(i32),
     /// CONFIG: asks for a CONFIGpac.
     Config,
     /// STOP: decelerate to a stop.
@@ -257,6 +268,10 @@ impl<'a> Command<'a> {
             id::SETRV => Command::SetMaxRotVel(int()?),
             id::SETA => Command::SetAccel(int()?),
             id::SETRA => Command::SetRotAccel(int()?),
+            id::MOVE => Command::Move(int()?),
+            id::HEAD => Command::Head(int()?),
+            id::DHEAD => Command::DeltaHead(int()?),
+            id::HOSTBAUD => Command::HostBaud(int()?),
             id::CONFIG => Command::Config,
             id::STOP => Command::Stop,
             id::ESTOP => Command::EStop,
@@ -279,6 +294,10 @@ impl<'a> Command<'a> {
             Command::SetMaxRotVel(_) => id::SETRV,
             Command::SetAccel(_) => id::SETA,
             Command::SetRotAccel(_) => id::SETRA,
+            Command::Move(_) => id::MOVE,
+            Command::Head(_) => id::HEAD,
+            Command::DeltaHead(_) => id::DHEAD,
+            Command::HostBaud(_) => id::HOSTBAUD,
             Command::Config => id::CONFIG,
             Command::Stop => id::STOP,
             Command::EStop => id::ESTOP,
@@ -304,7 +323,11 @@ impl<'a> Command<'a> {
             | Command::SetMaxVel(v)
             | Command::SetMaxRotVel(v)
             | Command::SetAccel(v)
-            | Command::SetRotAccel(v) => encode_int(id, v, out),
+            | Command::SetRotAccel(v)
+            | Command::Move(v)
+            | Command::Head(v)
+            | Command::DeltaHead(v)
+            | Command::HostBaud(v) => encode_int(id, v, out),
             Command::Vel2 { left, right } => {
                 // ARIA com2Bytes: ((high & 0xff) << 8) + (low & 0xff) as a 16-bit signed value.
                 let bits = (u16::from(left as u8) << 8 | u16::from(right as u8)) as i16;

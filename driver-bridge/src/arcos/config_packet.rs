@@ -14,6 +14,8 @@ use super::packet::{self, Packet};
 
 /// Packet type of a CONFIGpac.
 pub const TYPE_CONFIG: u8 = 0x20;
+/// The AUTOBAUD byte of a controller that takes HOSTBAUD.
+const AUTOBAUD_ON: u8 = 2;
 
 /// The fields of a CONFIGpac the bridge uses or logs; device units.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
@@ -36,6 +38,8 @@ pub struct ConfigPacket {
     pub name: String,
     /// SIP cycle, ms.
     pub sip_cycle_ms: u8,
+    /// Host serial rate now, as a HOSTBAUD index (0 = 9600 .. 4 = 115200).
+    pub host_baud: u8,
     /// Firmware watchdog, ms: the motors stop after this long without a client packet.
     pub watchdog_ms: u16,
     /// Current maximum rotational velocity, deg/s.
@@ -50,6 +54,9 @@ pub struct ConfigPacket {
     pub trans_acc: i16,
     /// Current translational deceleration, mm/s².
     pub trans_decel: i16,
+    /// The controller switches its host line with HOSTBAUD (the AUTOBAUD byte is 2; ARIA's
+    /// `getResetBaud`). Older firmware that ends the packet before it: `false`.
+    pub autobaud: bool,
 }
 
 /// A CONFIGpac that could not be read.
@@ -120,7 +127,7 @@ impl ConfigPacket {
         r.i16("PWMMAX")?;
         c.name = r.string("NAME")?;
         c.sip_cycle_ms = r.u8("SIPCYCLE")?;
-        r.u8("HOSTBAUD")?;
+        c.host_baud = r.u8("HOSTBAUD")?;
         r.u8("AUX1BAUD")?;
         r.i16("GRIPPER")?;
         r.i16("FRONT_SONAR")?;
@@ -142,6 +149,10 @@ impl ConfigPacket {
         r.i16("ROTKI")?;
         c.trans_acc = r.i16("TRANSACC")?;
         c.trans_decel = r.i16("TRANSDECEL")?;
+        // TRANSKP, TRANSKV, TRANSKI, FRONTBUMPS, REARBUMPS, CHARGER, SONARCYCLE, then AUTOBAUD;
+        // firmware older than AUTOBAUD ends earlier.
+        let rest = r.data.get(r.pos..).unwrap_or_default();
+        c.autobaud = rest.get(6 + 4) == Some(&AUTOBAUD_ON);
         Ok(c)
     }
 
@@ -163,7 +174,7 @@ impl ConfigPacket {
             i(&mut d, v);
         }
         s(&mut d, &self.name);
-        d.extend_from_slice(&[self.sip_cycle_ms, 0, 0]); // SIPCYCLE, HOSTBAUD, AUX1BAUD
+        d.extend_from_slice(&[self.sip_cycle_ms, self.host_baud, 0]); // SIPCYCLE, HOSTBAUD, AUX1BAUD
         i(&mut d, 0); // GRIPPER
         i(&mut d, 1); // FRONT_SONAR
         d.push(1); // REAR_SONAR
@@ -179,7 +190,8 @@ impl ConfigPacket {
         }
         // FRONTBUMPS, REARBUMPS, CHARGER, SONARCYCLE, AUTOBAUD, HASGYRO, DRIFTFACTOR (int),
         // AUX2BAUD, AUX3BAUD, TICKSMM (int), SHUTDOWNVOLTS (int), version string.
-        d.extend_from_slice(&[0; 14]);
+        d.extend_from_slice(&[0, 0, 0, 0, if self.autobaud { AUTOBAUD_ON } else { 0 }]);
+        d.extend_from_slice(&[0; 9]);
         s(&mut d, "1.0");
         packet::encode(TYPE_CONFIG, &d, out)
     }
@@ -208,11 +220,16 @@ mod tests {
             rot_decel: 100,
             trans_acc: 300,
             trans_decel: 300,
+            host_baud: 2,
+            autobaud: true,
         };
         let mut wire = Vec::new();
         c.encode(&mut wire).unwrap();
         let packet = Packet { id: wire[3], data: &wire[4..wire.len() - 2] };
         assert_eq!(ConfigPacket::decode(packet).unwrap(), c);
+        // Firmware that ends after TRANSDECEL: no AUTOBAUD.
+        let old = Packet { id: TYPE_CONFIG, data: &wire[4..wire.len() - 2 - 24] };
+        assert!(!ConfigPacket::decode(old).unwrap().autobaud);
         let short = Packet { id: TYPE_CONFIG, data: &wire[4..30] };
         let err = ConfigPacket::decode(short).unwrap_err();
         assert!(err.to_string().starts_with("CONFIGpac: field"), "{err}");

@@ -10,7 +10,15 @@
 //!   (ARCOS restarts at SYNC0). Then OPEN starts the session: motors disabled (as after every
 //!   connect), odometry at zero (as AMRISim's new session), a SIP every 100 ms.
 //! - Open: PULSE, ENABLE, VEL, RVEL (and ROTATE), VEL2, SETV, SETRV, SETA, SETRA, SETO, STOP,
-//!   ESTOP, CONFIG (answered with a CONFIGpac), CLOSE. Other commands are ignored and counted.
+//!   ESTOP, CONFIG (answered with a CONFIGpac, which offers AUTOBAUD), CLOSE, HOSTBAUD, and the
+//!   position commands: MOVE (translate a distance, then stop), HEAD (turn to a heading of the
+//!   odometry frame) and DHEAD (turn by an angle), each at the velocity limits with the
+//!   accelerations in force, decelerating to land on the goal; VEL and VEL2 end a MOVE, RVEL
+//!   and VEL2 a HEAD or DHEAD, as in ARCOS. The heading and distance they use are the
+//!   firmware's own (integrated from what it drove). Other commands are ignored and counted.
+//! - HOSTBAUD switches the host line (the serial one; the caller paces its bytes at
+//!   [`host_baud`](P3dxEmulator::host_baud)) for everything sent after it; the line goes back
+//!   to 9600 baud when the session closes.
 //!   SYNC0 is PULSE and SYNC2 is CLOSE here, so a client that syncs blindly into an open
 //!   session sees SIPs instead of echoes and must CLOSE first, as ARIA does.
 //! - The firmware watchdog: after 2 s without any valid client packet the motors stop; the next
@@ -158,6 +166,27 @@ pub struct EmulatorStats {
     pub sips: u64,
 }
 
+/// The host serial rate after power-on and after a session closes.
+pub const DEFAULT_HOST_BAUD: u32 = 9600;
+
+/// What the translational servo follows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Translation {
+    /// The velocity setpoint (VEL, VEL2).
+    Velocity,
+    /// MOVE: to this distance along the firmware's odometry, metres.
+    Move { goal_m: f64 },
+}
+
+/// What the rotational servo follows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Rotation {
+    /// The velocity setpoint (RVEL, VEL2).
+    Velocity,
+    /// HEAD, DHEAD: to this heading of the firmware's odometry, radians.
+    Heading { goal_rad: f64 },
+}
+
 /// The controller state apart from the byte parser, so both can be borrowed at once.
 #[derive(Debug, Clone)]
 struct Controller {
@@ -172,6 +201,12 @@ struct Controller {
     commanded: (f64, f64),
     /// Velocity the base is driven at now.
     current: (f64, f64),
+    translation: Translation,
+    rotation: Rotation,
+    /// Distance driven (signed) and heading, integrated from `current` since OPEN or SETO.
+    odo_distance_m: f64,
+    odo_heading_rad: f64,
+    host_baud: u32,
     last_packet_s: Option<f64>,
     in_watchdog: bool,
     next_sip_s: f64,
@@ -210,6 +245,11 @@ impl P3dxEmulator {
                 target: (0.0, 0.0),
                 commanded: (0.0, 0.0),
                 current: (0.0, 0.0),
+                translation: Translation::Velocity,
+                rotation: Rotation::Velocity,
+                odo_distance_m: 0.0,
+                odo_heading_rad: 0.0,
+                host_baud: DEFAULT_HOST_BAUD,
                 last_packet_s: None,
                 in_watchdog: false,
                 next_sip_s: 0.0,
@@ -244,12 +284,25 @@ impl P3dxEmulator {
     pub fn motion(&mut self, now_s: f64, dt_s: f64) -> (f64, f64) {
         self.ctl.timers(now_s);
         let c = &mut self.ctl;
+        c.position_setpoints();
         let (tv, tw) = if c.session == SessionState::Open && c.motors_enabled { c.target } else { (0.0, 0.0) };
         let l = c.limits;
         let dt = dt_s.max(0.0);
         c.current.0 = ramp(c.current.0, tv, l.linear_accel_mps2 * dt, l.linear_decel_mps2 * dt);
         c.current.1 = ramp(c.current.1, tw, l.angular_accel_rps2 * dt, l.angular_decel_rps2 * dt);
+        c.odo_distance_m += c.current.0 * dt;
+        c.odo_heading_rad = normalize_angle(c.odo_heading_rad + c.current.1 * dt);
         c.current
+    }
+
+    /// The host serial rate the controller talks at now (9600 until a HOSTBAUD).
+    pub fn host_baud(&self) -> u32 {
+        self.ctl.host_baud
+    }
+
+    /// Whether a MOVE or a HEAD/DHEAD is still under way.
+    pub fn position_command_active(&self) -> bool {
+        self.ctl.translation != Translation::Velocity || self.ctl.rotation != Rotation::Velocity
     }
 
     /// Whether a SIP is due (every SIP period while the session is open).
@@ -371,6 +424,7 @@ impl Controller {
         if silence > self.limits.watchdog_s && !self.in_watchdog {
             self.in_watchdog = true;
             self.target = (0.0, 0.0);
+            self.end_position_commands();
             self.stats.watchdog_stops += 1;
         }
     }
@@ -379,8 +433,42 @@ impl Controller {
         self.session = SessionState::Closed;
         self.motors_enabled = false;
         self.target = (0.0, 0.0);
+        self.end_position_commands();
         self.in_watchdog = false;
+        self.host_baud = DEFAULT_HOST_BAUD;
         self.stats.closes += 1;
+    }
+
+    fn end_position_commands(&mut self) {
+        self.translation = Translation::Velocity;
+        self.rotation = Rotation::Velocity;
+    }
+
+    /// The velocity setpoints of a MOVE or HEAD under way: as fast as the limits allow, and no
+    /// faster than the deceleration can stop from at the goal; done within 1 mm or 0.1 degree
+    /// once nearly stopped.
+    fn position_setpoints(&mut self) {
+        let l = self.limits;
+        let approach =
+            |remaining: f64, max: f64, decel: f64| remaining.signum() * max.min((2.0 * decel * remaining.abs()).sqrt());
+        if let Translation::Move { goal_m } = self.translation {
+            let remaining = goal_m - self.odo_distance_m;
+            if remaining.abs() < 1e-3 && self.current.0.abs() < 0.01 {
+                self.translation = Translation::Velocity;
+                self.target.0 = 0.0;
+            } else {
+                self.target.0 = approach(remaining, l.max_linear_mps, l.linear_decel_mps2);
+            }
+        }
+        if let Rotation::Heading { goal_rad } = self.rotation {
+            let remaining = normalize_angle(goal_rad - self.odo_heading_rad);
+            if remaining.abs() < 0.1f64.to_radians() && self.current.1.abs() < 0.01 {
+                self.rotation = Rotation::Velocity;
+                self.target.1 = 0.0;
+            } else {
+                self.target.1 = approach(remaining, l.max_angular_rps, l.angular_decel_rps2);
+            }
+        }
     }
 
     fn handle(&mut self, packet: Packet<'_>, now_s: f64, out: &mut Vec<u8>) {
@@ -425,6 +513,9 @@ impl Controller {
         self.target = (0.0, 0.0);
         self.commanded = (0.0, 0.0);
         self.odom_origin = None;
+        self.odo_distance_m = 0.0;
+        self.odo_heading_rad = 0.0;
+        self.end_position_commands();
         self.next_sip_s = now_s;
         self.stats.opens += 1;
     }
@@ -445,17 +536,37 @@ impl Controller {
             Command::Enable(on) => {
                 self.motors_enabled = on;
                 self.target = (0.0, 0.0);
+                self.end_position_commands();
             }
             Command::Vel(mmps) => {
                 let v = (f64::from(mmps) * 1e-3).clamp(-l.max_linear_mps, l.max_linear_mps);
                 self.target.0 = v;
                 self.commanded.0 = v;
+                self.translation = Translation::Velocity;
             }
             Command::RotVel(dps) => {
                 let w = f64::from(dps).to_radians().clamp(-l.max_angular_rps, l.max_angular_rps);
                 self.target.1 = w;
                 self.commanded.1 = w;
+                self.rotation = Rotation::Velocity;
             }
+            Command::Move(mm) => {
+                self.translation = Translation::Move { goal_m: self.odo_distance_m + f64::from(mm) * 1e-3 };
+                self.commanded.0 = 0.0;
+            }
+            Command::Head(deg) => {
+                self.rotation = Rotation::Heading { goal_rad: normalize_angle(f64::from(deg).to_radians()) };
+                self.commanded.1 = 0.0;
+            }
+            Command::DeltaHead(deg) => {
+                let goal = normalize_angle(self.odo_heading_rad + f64::from(deg).to_radians());
+                self.rotation = Rotation::Heading { goal_rad: goal };
+                self.commanded.1 = 0.0;
+            }
+            Command::HostBaud(index) => match usize::try_from(index).ok().and_then(|i| id::HOST_BAUD_RATES.get(i)) {
+                Some(&rate) => self.host_baud = rate,
+                None => self.stats.bad_arguments += 1,
+            },
             Command::Vel2 { left, right } => {
                 let left = f64::from(left) * f.vel2_divisor * 1e-3;
                 let right = f64::from(right) * f.vel2_divisor * 1e-3;
@@ -463,6 +574,7 @@ impl Controller {
                 let w = f.angular_from_wheels_rps(left, right).clamp(-l.max_angular_rps, l.max_angular_rps);
                 self.target = (v, w);
                 self.commanded = (v, w);
+                self.end_position_commands();
             }
             Command::SetMaxVel(mmps) => {
                 l.max_linear_mps = (f64::from(mmps.max(0)) * 1e-3).min(f.max_velocity_mmps * 1e-3);
@@ -474,11 +586,20 @@ impl Controller {
             Command::SetAccel(a) => l.linear_accel_mps2 = f64::from(a) * 1e-3,
             Command::SetRotAccel(a) if a < 0 => l.angular_decel_rps2 = f64::from(-a).to_radians(),
             Command::SetRotAccel(a) => l.angular_accel_rps2 = f64::from(a).to_radians(),
-            Command::SetOrigin => self.odom_origin = None,
-            Command::Stop => self.target = (0.0, 0.0),
+            Command::SetOrigin => {
+                self.odom_origin = None;
+                self.odo_distance_m = 0.0;
+                self.odo_heading_rad = 0.0;
+                self.end_position_commands();
+            }
+            Command::Stop => {
+                self.target = (0.0, 0.0);
+                self.end_position_commands();
+            }
             Command::EStop => {
                 self.target = (0.0, 0.0);
                 self.current = (0.0, 0.0);
+                self.end_position_commands();
             }
             Command::Config => {
                 let config = ConfigPacket {
@@ -498,6 +619,8 @@ impl Controller {
                     rot_decel: l.angular_decel_rps2.to_degrees().round() as i16,
                     trans_acc: (l.linear_accel_mps2 * 1e3).round() as i16,
                     trans_decel: (l.linear_decel_mps2 * 1e3).round() as i16,
+                    host_baud: id::HOST_BAUD_RATES.iter().position(|&r| r == self.host_baud).unwrap_or(0) as u8,
+                    autobaud: true,
                 };
                 let _ = config.encode(out);
             }
@@ -630,9 +753,9 @@ mod tests {
         packet::encode(id::VEL, &[0x3B, 0x01], &mut bad).unwrap();
         emu.receive(&bad, 0.0, &mut out);
         assert_eq!(emu.stats().bad_arguments, 1);
-        let mut hostbaud = Vec::new();
-        encode_int(id::HOSTBAUD, 2, &mut hostbaud);
-        emu.receive(&hostbaud, 0.0, &mut out);
+        let mut say = Vec::new();
+        encode_int(id::SONAR, 1, &mut say);
+        emu.receive(&say, 0.0, &mut out);
         assert_eq!(emu.stats().ignored_commands, 1);
     }
 
@@ -674,5 +797,65 @@ mod tests {
         connect(&mut emu);
         emu.motion(5.5, 0.1);
         assert!(!emu.is_open());
+    }
+
+    /// Runs the servo for `seconds` in 10 ms steps from `t`; the distance and heading driven.
+    fn drive(emu: &mut P3dxEmulator, t: &mut f64, seconds: f64) -> (f64, f64) {
+        let (mut distance, mut heading) = (0.0, 0.0);
+        let end = *t + seconds;
+        while *t < end {
+            *t += 0.01;
+            let (v, w) = emu.motion(*t, 0.01);
+            distance += v * 0.01;
+            heading += w * 0.01;
+            send(emu, Command::Pulse, *t);
+        }
+        (distance, heading)
+    }
+
+    #[test]
+    fn move_head_and_dhead_land_on_their_goals_and_velocity_commands_end_them() {
+        let mut emu = P3dxEmulator::new(RobotModel::P3dx);
+        connect(&mut emu);
+        let mut t = 0.0;
+        send(&mut emu, Command::Enable(true), t);
+        send(&mut emu, Command::Move(1000), t);
+        assert!(emu.position_command_active());
+        let (d, _) = drive(&mut emu, &mut t, 8.0);
+        assert!((d - 1.0).abs() < 2e-3, "{d}");
+        assert!(!emu.position_command_active() && emu.motion(t, 0.01) == (0.0, 0.0));
+        send(&mut emu, Command::Head(90), t);
+        let (_, h) = drive(&mut emu, &mut t, 5.0);
+        assert!((h - 90f64.to_radians()).abs() < 0.5f64.to_radians(), "{}", h.to_degrees());
+        send(&mut emu, Command::DeltaHead(-45), t);
+        let (_, h) = drive(&mut emu, &mut t, 5.0);
+        assert!((h + 45f64.to_radians()).abs() < 0.5f64.to_radians(), "{}", h.to_degrees());
+        // Backwards, and a VEL half way ends the MOVE.
+        send(&mut emu, Command::Move(-2000), t);
+        drive(&mut emu, &mut t, 1.0);
+        send(&mut emu, Command::Vel(0), t);
+        assert!(!emu.position_command_active());
+        let (d, _) = drive(&mut emu, &mut t, 3.0);
+        assert!(d.abs() < 0.2, "{d}");
+    }
+
+    #[test]
+    fn hostbaud_switches_the_host_line_until_the_session_closes() {
+        let mut emu = P3dxEmulator::new(RobotModel::P3dx);
+        connect(&mut emu);
+        let config = |emu: &mut P3dxEmulator| {
+            let reply = packets(&send(emu, Command::Config, 0.0));
+            ConfigPacket::decode(Packet { id: reply[0].0, data: &reply[0].1 }).unwrap()
+        };
+        let c = config(&mut emu);
+        assert!(c.autobaud && c.host_baud == 0);
+        assert_eq!(emu.host_baud(), 9600);
+        send(&mut emu, Command::HostBaud(2), 0.0);
+        assert_eq!(emu.host_baud(), 38400);
+        assert_eq!(config(&mut emu).host_baud, 2);
+        send(&mut emu, Command::HostBaud(9), 0.0);
+        assert_eq!((emu.host_baud(), emu.stats().bad_arguments), (38400, 1));
+        send(&mut emu, Command::Close, 0.0);
+        assert_eq!(emu.host_baud(), 9600);
     }
 }

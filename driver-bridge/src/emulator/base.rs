@@ -6,13 +6,10 @@
 //! collision until the base is free again. Unlike a time-to-collision trial, the emulator keeps
 //! running after a collision, so a client can back away.
 
+use crate::arcos::model::ConversionFactors;
 use mmae_sim::geometry::Pose;
 use mmae_sim::grid::Grid;
 use mmae_sim::robot::{FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M, VelocityCommand, footprint_collides, integrate};
-
-/// Half the distance between the P3-DX's wheels (about 0.33 m), metres; only the wheel
-/// velocities the emulator reports use it.
-const HALF_TRACK_M: f64 = 0.165;
 
 /// The simulated base.
 #[derive(Debug, Clone)]
@@ -83,11 +80,12 @@ impl SimulatedBase {
         self.velocity
     }
 
-    /// Left and right wheel velocities, m/s, of the base's velocity.
-    pub fn wheel_velocities_mps(&self) -> (f64, f64) {
+    /// Left and right wheel velocities, m/s, of the base's velocity on the track of a model
+    /// (its DiffConvFactor), so the rotation the firmware computes from them is the base's.
+    pub fn wheel_velocities_mps(&self, factors: &ConversionFactors) -> (f64, f64) {
         let v = self.velocity.linear_mps;
-        let w = self.velocity.angular_rps * HALF_TRACK_M;
-        (v - w, v + w)
+        let half = factors.wheel_difference_mps(self.velocity.angular_rps) / 2.0;
+        (v - half, v + half)
     }
 
     /// Whether the base is pressed against an obstacle now.
@@ -144,13 +142,37 @@ mod tests {
     }
 
     #[test]
-    fn wheel_velocities_of_a_turn_on_the_spot() {
-        let mut base = SimulatedBase::new(Pose::new(0.0, 0.0, 0.0));
-        let grid = World::builtin("endless").unwrap().grid;
-        let start = World::builtin("endless").unwrap().start_poses[0];
-        base = SimulatedBase { pose: start, ..base };
-        base.step(&grid, VelocityCommand::new(0.0, 1.0), 0.1, 0.0);
-        let (l, r) = base.wheel_velocities_mps();
-        assert!((l + 0.165).abs() < 1e-9 && (r - 0.165).abs() < 1e-9);
+    fn the_sip_rotation_of_a_turning_base_is_its_rotation() {
+        use crate::arcos::emulator::{BaseState, P3dxEmulator};
+        use crate::arcos::model::RobotModel;
+        use crate::arcos::packet::{Packet, PacketParser};
+        use crate::arcos::sip::StandardSip;
+        let world = World::builtin("endless").unwrap();
+        let mut base = SimulatedBase::new(world.start_poses[0]);
+        base.step(&world.grid, VelocityCommand::new(0.2, 0.7), 0.1, 0.0);
+        for model in RobotModel::ALL {
+            let f = model.factors();
+            let (left_mps, right_mps) = base.wheel_velocities_mps(&f);
+            assert!((f.angular_from_wheels_rps(left_mps, right_mps) - 0.7).abs() < 1e-12);
+            assert!(((left_mps + right_mps) / 2.0 - 0.2).abs() < 1e-12);
+            // The SIP carries the same rotation in ROTVEL as its wheel speeds give.
+            let mut emu = P3dxEmulator::new(model);
+            let mut wire = Vec::new();
+            emu.send_sip(&BaseState { left_mps, right_mps, ..BaseState::default() }, 0.0, &mut wire);
+            let mut sip = None;
+            PacketParser::new().feed(&wire, |p| {
+                sip = Some(StandardSip::decode(Packet { id: p.unwrap().id, data: p.unwrap().data }).unwrap())
+            });
+            let sip = sip.unwrap();
+            let from_wheels =
+                f.angular_from_wheels_rps(f.wheel_mps(sip.left_vel.into()), f.wheel_mps(sip.right_vel.into()));
+            let rot_vel = f64::from(sip.rot_vel_x10.unwrap()) / 10.0;
+            assert!(
+                (rot_vel - from_wheels.to_degrees()).abs() <= 0.1,
+                "{model}: {rot_vel} vs {}",
+                from_wheels.to_degrees()
+            );
+            assert!((rot_vel - 0.7f64.to_degrees()).abs() < 0.6, "{model}: {rot_vel}");
+        }
     }
 }

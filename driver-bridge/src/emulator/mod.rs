@@ -17,6 +17,7 @@ pub mod base;
 pub mod faults;
 pub mod pty;
 pub mod runner;
+pub mod transmitter;
 
 use std::io::{self, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
@@ -32,10 +33,12 @@ use serde_json::{Value, json};
 
 use crate::arcos::emulator::{BaseState, P3dxEmulator};
 use crate::arcos::model::RobotModel;
-use crate::lms200::emulator::Lms200Emulator;
+use crate::lms200::BaudRate;
+use crate::lms200::emulator::{Lms200Emulator, OutputTiming, SentScan};
 use base::SimulatedBase;
 use faults::{Fault, LineFaults};
 use pty::PtyPort;
+use transmitter::Transmitter;
 
 /// Parser of the P3-DX that TCP clients' bytes go to (the pty's is 0).
 const TCP_SOURCE: usize = 1;
@@ -58,6 +61,8 @@ pub struct EmulatorConfig {
     pub model: RobotModel,
     /// Symlink to make to the LMS200's pty; `None`: no laser.
     pub lms_pty: Option<PathBuf>,
+    /// When the LMS200 starts a scan telegram.
+    pub lms_output: OutputTiming,
     /// Symlink to make to the P3-DX's pty; `None`: no serial P3-DX.
     pub arcos_pty: Option<PathBuf>,
     /// Address to serve ARCOS on over TCP (MobileSim's is 127.0.0.1:8101); `None`: no TCP.
@@ -97,6 +102,8 @@ pub struct Emulator {
     lms: Option<(Line, Lms200Emulator)>,
     p3dx: P3dxEmulator,
     arcos_line: Option<Line>,
+    /// The P3-DX's bytes on their way out of its serial port, at its host rate.
+    arcos_tx: Transmitter,
     arcos_tcp: Option<TcpServer>,
     /// Faults of the TCP connection (only hang-up and silence make sense there, but all apply).
     tcp_faults: LineFaults,
@@ -107,6 +114,8 @@ pub struct Emulator {
     was_in_watchdog: bool,
     counters: Counters,
     ranges: [f32; BEAMS],
+    /// CLOCK_MONOTONIC at emulator time 0, for the stamps of the sweep reports.
+    mono_origin_ns: u64,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -201,7 +210,9 @@ impl Emulator {
     /// Opens the endpoints and places the robot at the start.
     pub fn new(config: EmulatorConfig) -> io::Result<Emulator> {
         let lms = match &config.lms_pty {
-            Some(path) => Some((Line::open(path, config.seed ^ 0x1a5e)?, Lms200Emulator::new())),
+            Some(path) => {
+                Some((Line::open(path, config.seed ^ 0x1a5e)?, Lms200Emulator::with_timing(config.lms_output)))
+            }
             None => None,
         };
         let arcos_line = match &config.arcos_pty {
@@ -226,6 +237,7 @@ impl Emulator {
             lms,
             p3dx: P3dxEmulator::new(config.model),
             arcos_line,
+            arcos_tx: Transmitter::new(),
             arcos_tcp,
             tcp_faults: LineFaults::new(config.seed ^ 0x7c9),
             last_step_s: 0.0,
@@ -235,6 +247,7 @@ impl Emulator {
             was_in_watchdog: false,
             counters: Counters::default(),
             ranges: [0.0; BEAMS],
+            mono_origin_ns: 0,
         })
     }
 
@@ -255,6 +268,20 @@ impl Emulator {
             "arcos_tcp": self.arcos_tcp.as_ref().and_then(|s| s.listener.local_addr().ok()).map(|a| a.to_string()),
             "start": [self.base.pose().x, self.base.pose().y, self.base.pose().theta.to_degrees()],
         })
+    }
+
+    /// Sets CLOCK_MONOTONIC at emulator time 0, so the sweep reports carry monotonic stamps
+    /// comparable with the daemons'.
+    pub fn set_mono_origin_ns(&mut self, mono_ns: u64) {
+        self.mono_origin_ns = mono_ns;
+    }
+
+    /// The next time something is due on a line after `now_s`: the end of a telegram being sent
+    /// (so its last byte is handed over on time) or the start of the next scan telegram.
+    pub fn next_event_s(&self, now_s: f64) -> Option<f64> {
+        let lms = self.lms.as_ref().and_then(|(_, device)| device.next_event_s(now_s));
+        let arcos = self.arcos_tx.current_end_s();
+        [lms, arcos].into_iter().flatten().reduce(f64::min)
     }
 
     /// The world the robot drives in.
@@ -284,6 +311,7 @@ impl Emulator {
             })));
         }
         self.send_sips(now_s);
+        self.flush_arcos_pty(now_s);
         self.serve_lms(now_s, reports);
         self.report_changes(now_s, reports);
     }
@@ -299,7 +327,10 @@ impl Emulator {
                 }
                 self.counters.arcos_bytes_in += n as u64;
                 let heard = line.faults.to_device(&buf[..n]);
-                self.p3dx.receive(heard, now_s, &mut replies);
+                // A controller at another rate than the host's hears framing errors only.
+                if arcos_rates_agree(line.port.host_baud(), self.p3dx.host_baud()) {
+                    self.p3dx.receive(heard, now_s, &mut replies);
+                }
             }
         }
         if let Some(server) = &mut self.arcos_tcp {
@@ -341,13 +372,13 @@ impl Emulator {
         self.send_arcos(&replies, now_s);
     }
 
-    /// Sends bytes of the P3-DX to every connected client, through each line's faults.
+    /// Sends bytes of the P3-DX to every connected client: over TCP at once, through its
+    /// faults; on the serial line at the controller's host rate (see [`flush_arcos_pty`]).
+    ///
+    /// [`flush_arcos_pty`]: Self::flush_arcos_pty
     fn send_arcos(&mut self, bytes: &[u8], now_s: f64) {
-        if let Some(line) = &mut self.arcos_line {
-            let out = line.faults.from_device(bytes, now_s);
-            if !out.is_empty() {
-                let _ = line.port.write(&out);
-            }
+        if self.arcos_line.is_some() && !bytes.is_empty() {
+            self.arcos_tx.send(bytes, self.p3dx.host_baud(), now_s);
         }
         if let Some(TcpServer { client: Some(client), .. }) = &mut self.arcos_tcp {
             let out = self.tcp_faults.from_device(bytes, now_s);
@@ -360,6 +391,25 @@ impl Emulator {
         }
     }
 
+    /// Writes the P3-DX's bytes that are on the serial line by `now_s`, through its faults.
+    fn flush_arcos_pty(&mut self, now_s: f64) {
+        let Some(line) = &mut self.arcos_line else { return };
+        let mut out = Vec::new();
+        let host = line.port.host_baud();
+        let rng = &mut self.rng;
+        self.arcos_tx.take_due_with_rate(now_s, |bytes, rate| {
+            if arcos_rates_agree(host, rate) {
+                out.extend_from_slice(bytes);
+            } else {
+                out.extend(bytes.iter().map(|_| rng.random::<u8>()));
+            }
+        });
+        let out = line.faults.from_device(&out, now_s);
+        if !out.is_empty() {
+            let _ = line.port.write(&out);
+        }
+    }
+
     fn send_sips(&mut self, now_s: f64) {
         // Fault injection (garbage) needs a chance to run even when nothing is due.
         if !self.p3dx.sip_due(now_s) {
@@ -367,7 +417,7 @@ impl Emulator {
             return;
         }
         let pose = self.base.pose();
-        let (left, right) = self.base.wheel_velocities_mps();
+        let (left, right) = self.base.wheel_velocities_mps(&self.p3dx.model().factors());
         let contact = self.base.in_contact();
         let state = BaseState {
             x_m: pose.x,
@@ -393,9 +443,7 @@ impl Emulator {
         // A host at another rate than the scanner's is not understood and hears noise. The rate
         // is the one in force when the bytes are on the line: a reply to a rate change still
         // goes out at the old rate (the device model switches after its reply).
-        let matched = |line: &Line, device: &Lms200Emulator| line.port.host_baud() == Some(device.baud_rate());
         let mut buf = [0u8; 1024];
-        let mut out = Vec::new();
         loop {
             let n = line.port.read(&mut buf).unwrap_or(0);
             if n == 0 {
@@ -404,11 +452,12 @@ impl Emulator {
             self.counters.lms_bytes_in += n as u64;
             let heard = line.faults.to_device(&buf[..n]);
             // A device at another rate hears framing errors and does not answer.
-            if matched(line, device) {
-                device.receive(heard, now_s, &mut out);
+            if lms_rates_agree(line.port.host_baud(), device.baud_rate()) {
+                device.receive(heard, now_s);
             }
         }
-        if device.scan_due(now_s) {
+        // Every sweep whose telegram is due starts now (a late step catches up on its start).
+        while let Some(sweep) = device.next_sweep(now_s).filter(|s| s.start_s <= now_s) {
             let pose = self.base.pose();
             self.laser.scan_noisy(&self.world.grid, &pose, &mut self.rng, &mut self.ranges);
             // The simulator reads "no return" as its maximum range; the LMS200 has a code for it.
@@ -421,17 +470,21 @@ impl Emulator {
             if line.faults.dazzle {
                 self.ranges.fill(f32::NAN);
             }
-            let mut scan = Vec::new();
-            device.send_scan(&self.ranges, now_s, &mut scan);
-            if !matched(line, device) {
-                // A scan at another rate than the host's arrives as noise of about its length.
-                for b in &mut scan {
-                    *b = self.rng.random();
-                }
-            }
-            out.extend(scan);
+            let sent = device.send_scan(sweep, &self.ranges);
             self.counters.scans_sent += 1;
+            reports.push(Report::Event(scan_report(&sent, self.mono_origin_ns)));
         }
+        let mut out = Vec::new();
+        let host = line.port.host_baud();
+        let rng = &mut self.rng;
+        device.transmit_with_rate(now_s, |bytes, rate| {
+            if lms_rates_agree(host, rate) {
+                out.extend_from_slice(bytes);
+            } else {
+                // Bytes at another rate than the host's arrive as noise of about their length.
+                out.extend(bytes.iter().map(|_| rng.random::<u8>()));
+            }
+        });
         let out = line.faults.from_device(&out, now_s);
         if !out.is_empty() {
             let _ = line.port.write(&out);
@@ -441,7 +494,7 @@ impl Emulator {
             self.was_streaming = streaming;
             reports.push(Report::Event(json!({
                 "event": if streaming { "lms_streaming" } else { "lms_idle" },
-                "t_s": now_s, "baud": device.baud_rate(),
+                "t_s": now_s, "baud": device.baud_rate(), "output": device.timing().name(),
             })));
         }
     }
@@ -532,6 +585,10 @@ impl Emulator {
                 if let Some(line) = &mut self.arcos_line {
                     plug(&mut line.port, fault)?;
                 }
+                if fault == Fault::HangUp {
+                    // What was on its way out of the unplugged port is lost.
+                    self.arcos_tx.clear(now_s);
+                }
                 if fault == Fault::HangUp
                     && let Some(server) = &mut self.arcos_tcp
                 {
@@ -582,5 +639,37 @@ fn device_name(device: Device) -> &'static str {
     match device {
         Device::Lms => "lms",
         Device::Arcos => "arcos",
+    }
+}
+
+/// Whether a host whose line is set to `host` (as its termios says) understands a scanner
+/// talking at `device`. Only a definite other LMS200 rate is a mismatch: a pseudo-terminal
+/// carries bytes at any rate and may report a rate the scanner does not have (or none), which
+/// is taken as agreeing.
+fn lms_rates_agree(host: Option<u32>, device: u32) -> bool {
+    match host {
+        Some(rate) if rate == device => true,
+        Some(rate) => BaudRate::from_bits_per_second(rate).is_none(),
+        None => false,
+    }
+}
+
+/// The report of one scan telegram: which sweep, when it was measured and when it was on the
+/// line, in emulator seconds and, for the measurement, CLOCK_MONOTONIC.
+fn scan_report(sent: &SentScan, mono_origin_ns: u64) -> Value {
+    json!({
+        "event": "scan", "sweep": sent.sweep.index, "measured_s": sent.sweep.measured_s,
+        "measured_mono_ns": mono_origin_ns + (sent.sweep.measured_s * 1e9).round() as u64,
+        "start_s": sent.sweep.start_s, "end_s": sent.end_s, "baud": sent.baud,
+    })
+}
+
+/// Whether a host whose serial line is set to `host` understands the P3-DX talking at
+/// `device`; as for the scanner, only a definite other ARCOS host rate is a mismatch.
+fn arcos_rates_agree(host: Option<u32>, device: u32) -> bool {
+    match host {
+        Some(rate) if rate == device => true,
+        Some(rate) => !crate::arcos::command::id::HOST_BAUD_RATES.contains(&rate),
+        None => false,
     }
 }

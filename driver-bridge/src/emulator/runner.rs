@@ -1,9 +1,10 @@
 //! Runs an [`Emulator`] in real time: the loop of `mmae emulate`.
 //!
-//! The loop wakes every millisecond (the devices' bytes are a few per millisecond at the
-//! fastest rate, and the base moves less than a millimetre in that time), reads control
-//! commands that a reader thread takes from standard input, steps the emulator on the monotonic
-//! clock and prints its reports as JSON lines.
+//! The loop wakes every millisecond (the base moves less than a millimetre in that time), and
+//! in between exactly when a telegram's last byte is due or the scanner's next telegram starts,
+//! so bytes reach the ptys at their line time to within the scheduler's wake-up latency. It
+//! reads control commands that a reader thread takes from standard input, steps the emulator on
+//! the monotonic clock and prints its reports as JSON lines.
 
 use std::io::{self, BufRead, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -14,6 +15,9 @@ use mmae_ipc::clock::Clock;
 use serde_json::Value;
 
 use super::{Control, Emulator, Report};
+
+/// The longest sleep of the loop, seconds.
+const TICK_S: f64 = 0.001;
 
 /// How long and how chatty the run is.
 #[derive(Debug, Clone, Copy)]
@@ -46,6 +50,7 @@ pub fn run<C: Clock>(
     out: &mut dyn Write,
 ) -> io::Result<RunSummary> {
     let start_ns = clock.now_ns();
+    emulator.set_mono_origin_ns(start_ns);
     let elapsed = |now_ns: u64| now_ns.saturating_sub(start_ns) as f64 * 1e-9;
     writeln!(out, "{}", Report::Ready(emulator.endpoints()).to_json_line(start_ns))?;
     out.flush()?;
@@ -90,7 +95,9 @@ pub fn run<C: Clock>(
         if options.duration_s.is_some_and(|d| now_s >= d) {
             break "duration";
         }
-        std::thread::sleep(Duration::from_millis(1));
+        let now_s = elapsed(clock.now_ns());
+        let next_s = emulator.next_event_s(now_s).map_or(now_s + TICK_S, |t| t.min(now_s + TICK_S));
+        std::thread::sleep(Duration::from_secs_f64((next_s - now_s).clamp(0.0, TICK_S)));
     };
     let now_ns = clock.now_ns();
     let status = emulator.status(elapsed(now_ns));

@@ -45,6 +45,32 @@ pub const STATUS_DATA_LEN: usize = 152;
 /// Bytes of the configuration block of `0x74`/`0x77` (blocks A to A4).
 pub const CONFIG_LEN: usize = 34;
 
+/// The measuring modes of configuration block D (and status byte 101), after sicktoolbox's
+/// `sick_lms_2xx_measuring_mode_t`. The mode decides how many bits of a value word are range:
+/// 13 in the 8 m modes, 14 in the 16 m modes, 15 in the 32 m modes, all 16 in the immediate
+/// mode, and the reflectivity mode sends no ranges at all. The driver decodes 13-bit ranges, so
+/// it uses (and sets) [`STANDARD`](measuring_mode::STANDARD) only.
+pub mod measuring_mode {
+    /// 8 m / 80 m, fields A, B and dazzle: the factory setting and the mode the driver uses.
+    pub const STANDARD: u8 = 0x00;
+
+    /// What the mode byte means, for messages.
+    pub fn describe(mode: u8) -> &'static str {
+        match mode {
+            0x00 => "8 m / 80 m, fields A, B and dazzle",
+            0x01 => "8 m / 80 m, reflector bits in 8 levels",
+            0x02 => "8 m / 80 m, fields A, B and C",
+            0x03 => "16 m / 160 m, reflector bits in 4 levels",
+            0x04 => "16 m / 160 m, fields A and B",
+            0x05 => "32 m / 320 m, reflector bits in 2 levels",
+            0x06 => "32 m / 320 m, field A",
+            0x0F => "32 m / 320 m, immediate",
+            0x3F => "reflectivity values, no ranges",
+            _ => "not a mode of the LMS2xx telegram listing",
+        }
+    }
+}
+
 /// A serial line rate the LMS200 supports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum BaudRate {

@@ -22,8 +22,8 @@ pub mod scan;
 pub mod telegram;
 pub mod units;
 
-pub use command::{BaudRate, Config, OperatingMode, Reply, ReplyError, Request, StatusReply};
-pub use emulator::Lms200Emulator;
+pub use command::{BaudRate, Config, OperatingMode, Reply, ReplyError, Request, StatusReply, measuring_mode};
+pub use emulator::{Lms200Emulator, OutputTiming, SentScan, Sweep};
 pub use scan::{Code, Scan, ScanError};
 pub use telegram::{Frame, ParserStats, StreamParser, Telegram};
 pub use units::Units;
@@ -64,8 +64,9 @@ pub fn fuzz_parse(bytes: &[u8]) -> ParserStats {
     }
     // The emulator sees the same bytes as a host would send them.
     let mut emulator = Lms200Emulator::new();
+    emulator.receive(bytes, 0.0);
     let mut out = Vec::new();
-    emulator.receive(bytes, 0.0, &mut out);
+    emulator.transmit(f64::MAX, &mut out);
     host.stats()
 }
 
