@@ -87,6 +87,7 @@ impl Link {
                     .timeout(read_timeout)
                     .open_native()
                     .map_err(|e| io::Error::other(format!("opening {}: {e}", path.display())))?;
+                check_rate(&port, baud)?;
                 Inner::Serial(port)
             }
             Endpoint::Tcp(address) => {
@@ -132,7 +133,8 @@ impl Link {
     pub fn set_baud_rate(&mut self, baud: u32) -> io::Result<()> {
         match &mut self.inner {
             Inner::Serial(port) => {
-                port.set_baud_rate(baud).map_err(|e| io::Error::other(format!("setting {baud} baud: {e}")))
+                port.set_baud_rate(baud).map_err(|e| io::Error::other(format!("setting {baud} baud: {e}")))?;
+                check_rate(port, baud)
             }
             Inner::Tcp(_) => Ok(()),
         }
@@ -166,6 +168,24 @@ impl Link {
             None => self.endpoint.to_string(),
         }
     }
+}
+
+/// Checks that the port runs at `baud` (within the 2 % a UART tolerates). A rate outside the
+/// standard termios table, such as the LMS200's 500000 over RS-422, is set with termios2's
+/// BOTHER on Linux; a port or driver that cannot take it reports another rate, or none, and
+/// that is an error here rather than a line that only ever hears garbage.
+fn check_rate(port: &TTYPort, baud: u32) -> io::Result<()> {
+    let actual = port.baud_rate().map_err(|e| io::Error::other(format!("reading back the line rate: {e}")))?;
+    if (f64::from(actual) - f64::from(baud)).abs() > 0.02 * f64::from(baud) {
+        return Err(io::Error::new(
+            io::ErrorKind::Unsupported,
+            format!(
+                "the serial port does not run at {baud} baud (it reports {actual}); rates outside the standard \
+                 termios table need a port and driver that take arbitrary rates (termios2 BOTHER)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Connects to the first address `address` resolves to that accepts within `timeout`.

@@ -527,3 +527,24 @@ fn laser_driver_reports_status_once_a_second() {
         assert_eq!(w[1].seq, w[0].seq + 1);
     }
 }
+
+#[test]
+fn laser_driver_sets_a_scanner_left_in_a_16_m_mode_back_to_mode_0() {
+    let prepare = |b: &mut Bench| b.lms = Lms200Emulator::new().with_measuring_mode(0x04);
+    let r = run(test_config(), prepare, 5, no_hook(), 60);
+    assert_eq!(r.scans.len(), 5);
+    assert_eq!(r.bench.borrow().lms.measuring_mode(), 0x00);
+    assert!(r.scans.iter().all(|s| (s.ranges_m[30] - 0.731).abs() < 1e-6));
+}
+
+#[test]
+fn laser_driver_refuses_a_scanner_it_cannot_set_to_mode_0_and_names_the_mode() {
+    let prepare = |b: &mut Bench| {
+        b.lms = Lms200Emulator::new().with_measuring_mode(0x04).with_installation_password(*b"OWNERPW1")
+    };
+    let r = run(test_config(), prepare, 1, no_hook(), 20);
+    assert!(r.scans.is_empty(), "nothing decoded in a mode it does not know");
+    assert!(r.counters.sessions == 0 && r.counters.failed_attempts >= 2, "{:?}", r.counters);
+    let error = r.statuses.iter().rev().map(|s| s.last_error().to_string()).find(|e| !e.is_empty()).unwrap();
+    assert!(error.contains("mode 0x04") && error.contains("16 m"), "{error}");
+}

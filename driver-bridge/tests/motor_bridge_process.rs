@@ -204,6 +204,11 @@ struct Bridge {
 
 impl Bridge {
     fn spawn(name: &str, port: &str, dir: &Path) -> Bridge {
+        Self::spawn_as(name, port, dir, "p3dx")
+    }
+
+    /// A bridge started with `--model model`.
+    fn spawn_as(name: &str, port: &str, dir: &Path, model: &str) -> Bridge {
         let prefix = format!("test-bridge-{}-{}", std::process::id(), name);
         let config = dir.join("motor-bridge.toml");
         // A controller name of its own, so a dead controller of another test cannot stop this one.
@@ -219,7 +224,7 @@ impl Bridge {
         let status = open_status(&node, &services).unwrap().subscriber().unwrap();
         let log = dir.join("bridge.log");
         let child = Command::new(env!("CARGO_BIN_EXE_mmae-motor-bridge"))
-            .args(["--port", port, "--model", "p3dx", "--service-prefix", &prefix, "--config"])
+            .args(["--port", port, "--model", model, "--service-prefix", &prefix, "--config"])
             .arg(&config)
             .env("RUST_LOG", "debug")
             .stdout(Stdio::null())
@@ -580,4 +585,25 @@ fn a_killed_controller_is_found_dead_and_cleaned_up() {
         "log:\n{}",
         bridge.log_text()
     );
+}
+
+#[test]
+fn a_robot_of_another_model_is_refused_naming_both_and_auto_takes_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let (emu, port) = pty_emulator(dir.path());
+    // The emulated robot is a p3dx; a bridge told it drives a p3dx-sh refuses it and exits.
+    let mut bridge = Bridge::spawn_as("refuse", &port, dir.path(), "p3dx-sh");
+    let exited = wait_until(Duration::from_secs(15), || bridge.child.try_wait().unwrap().is_some());
+    assert!(exited, "still running; log:\n{}", bridge.log_text());
+    let status = bridge.child.wait().unwrap();
+    assert!(!status.success(), "{status:?}");
+    let log = bridge.log_text();
+    assert!(log.contains("\"p3dx\"") && log.contains("configured for p3dx-sh"), "{log}");
+    assert!(!emu.world().emu.motors_enabled(), "never enabled, closed on the way out");
+    drop(bridge);
+    // With auto it takes the model the robot reports.
+    let dir2 = tempfile::tempdir().unwrap();
+    let mut bridge = Bridge::spawn_as("auto", &port, dir2.path(), "auto");
+    assert!(wait_until(Duration::from_secs(15), || open_and_enabled(&emu)), "{}", bridge.log_text());
+    assert!(bridge.terminate().success());
 }

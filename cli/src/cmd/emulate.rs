@@ -9,14 +9,17 @@ use anyhow::{Context, Result, bail};
 use mmae_driver_bridge::arcos::model::RobotModel;
 use mmae_driver_bridge::emulator::runner::{self, RunOptions};
 use mmae_driver_bridge::emulator::{Emulator, EmulatorConfig};
+use mmae_driver_bridge::lms200::OutputTiming;
 use mmae_ipc::clock::MonotonicClock;
 use mmae_sim::{Pose, World};
 
 /// Runs a simulated world in real time and exposes its robot as the real devices: an emulated
-/// P3-DX (ARCOS: sync, open, config, SIPs every 100 ms, VEL/RVEL/VEL2/ENABLE/PULSE/CLOSE, the
-/// firmware watchdog that stops the motors after 2 s without a packet) on a pty and on TCP, and
-/// an emulated SICK LMS200 (start-up telegrams, baud changes, continuous 0xB0 scans of the
-/// simulated laser) on a pty. The production daemons open the ptys as serial ports:
+/// P3-DX (ARCOS: sync, open, config, SIPs every 100 ms, VEL/RVEL/VEL2/ENABLE/PULSE/CLOSE,
+/// MOVE/HEAD/DHEAD, HOSTBAUD, the firmware watchdog that stops the motors after 2 s without a
+/// packet) on a pty and on TCP, and an emulated SICK LMS200 (start-up telegrams, baud changes,
+/// continuous 0xB0 scans of the simulated laser, one per sweep of its 75 Hz mirror that fits the
+/// line) on a pty. Every byte on a pty takes its line time at the device's current rate, as on a
+/// real serial cable. The production daemons open the ptys as serial ports:
 ///
 ///   mmae emulate --world short --lms-pty /tmp/mmae/lms --arcos-pty /tmp/mmae/p3dx &
 ///   mmae-laser-driver --port /tmp/mmae/lms
@@ -26,7 +29,9 @@ use mmae_sim::{Pose, World};
 ///
 /// Standard output has one JSON object a line: "ready" (the pty paths), "status" (pose,
 /// velocities, collisions, distance driven), "event" (collision, commanded velocity changed,
-/// connection opened or closed) and "reply". Standard input takes commands, one a line:
+/// connection opened or closed, and "scan" for every scan telegram: its sweep, the sweep's true
+/// measurement time measured_mono_ns on CLOCK_MONOTONIC, when the telegram was on the line) and
+/// "reply". Standard input takes commands, one a line:
 ///   fault lms|arcos drop P | corrupt P | garbage on|off | stall SECONDS | silent on|off |
 ///                   hangup | plug | clear
 ///   fault lms dazzle on|off      (every beam of the scans invalid)
@@ -44,6 +49,12 @@ pub struct Args {
     /// Make this path a symlink to the emulated LMS200's pty.
     #[arg(long, value_name = "PATH")]
     lms_pty: Option<PathBuf>,
+    /// When the LMS200 starts a scan telegram: next-sweep (at the first sweep of its 75 Hz
+    /// mirror completed after the line is free: 9.375 scans/s at 38400 baud) or free-line (as
+    /// soon as the line is free, with the newest sweep: 10.32 scans/s at 38400 baud). At
+    /// 500000 baud both give every sweep, 75 scans/s.
+    #[arg(long, default_value = "next-sweep", value_name = "TIMING", value_parser = parse_output)]
+    lms_output: OutputTiming,
     /// Make this path a symlink to the emulated P3-DX's pty.
     #[arg(long, value_name = "PATH")]
     arcos_pty: Option<PathBuf>,
@@ -98,6 +109,7 @@ pub fn run(args: Args) -> Result<()> {
         seed: args.seed,
         model,
         lms_pty: args.lms_pty,
+        lms_output: args.lms_output,
         arcos_pty: args.arcos_pty,
         arcos_tcp: args.arcos_tcp,
     };
@@ -141,4 +153,8 @@ pub fn run(args: Args) -> Result<()> {
         s["collisions"]
     );
     Ok(())
+}
+
+fn parse_output(text: &str) -> Result<OutputTiming, String> {
+    text.parse()
 }

@@ -30,7 +30,7 @@ pub use checksum::checksum;
 pub use command::{Argument, Command, CommandError};
 pub use config_packet::ConfigPacket;
 pub use emulator::{BaseState, P3dxEmulator};
-pub use model::{ConversionFactors, RobotModel};
+pub use model::{ConversionFactors, ModelSetting, RobotModel};
 pub use odometry::{OdometryIntegrator, Pose};
 pub use packet::{FrameError, Packet, PacketParser, ParserStats};
 pub use sip::StandardSip;

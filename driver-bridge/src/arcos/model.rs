@@ -99,6 +99,71 @@ impl FromStr for RobotModel {
     }
 }
 
+/// The model a client drives: one given, or the robot's own (`auto`), as its SYNC2 reply and
+/// CONFIGpac name it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum ModelSetting {
+    /// Whatever subclass the robot reports.
+    #[default]
+    Auto,
+    /// This model; a robot that reports another is refused.
+    Fixed(RobotModel),
+}
+
+impl ModelSetting {
+    /// The model to drive a robot that reports `subclass` with, or why not.
+    pub fn resolve(self, subclass: &str) -> Result<RobotModel, String> {
+        let reported = RobotModel::from_subclass(subclass);
+        match (self, reported) {
+            (ModelSetting::Fixed(model), Some(r)) if r == model => Ok(model),
+            (ModelSetting::Fixed(model), _) => Err(format!(
+                "the robot reports subclass {subclass:?}, the bridge is configured for {model}: positions would be \
+                 scaled wrongly (a p3dx-sh read as a p3dx is 2.06 times short); set the model to auto or to the robot's"
+            )),
+            (ModelSetting::Auto, Some(model)) => Ok(model),
+            (ModelSetting::Auto, None) => Err(format!(
+                "the robot reports subclass {subclass:?}, a model this bridge has no conversion factors for \
+                 (p3dx, p3dx-sh); set the model explicitly"
+            )),
+        }
+    }
+}
+
+impl fmt::Display for ModelSetting {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ModelSetting::Auto => f.write_str("auto"),
+            ModelSetting::Fixed(model) => model.fmt(f),
+        }
+    }
+}
+
+impl FromStr for ModelSetting {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s.eq_ignore_ascii_case("auto") {
+            return Ok(ModelSetting::Auto);
+        }
+        RobotModel::from_subclass(s)
+            .map(ModelSetting::Fixed)
+            .ok_or_else(|| format!("unknown robot model {s:?}: expected auto, p3dx or p3dx-sh"))
+    }
+}
+
+impl Serialize for ModelSetting {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for ModelSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = <std::borrow::Cow<'de, str>>::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 impl ConversionFactors {
     /// Position units to metres.
     pub fn position_m(&self, units: f64) -> f64 {
@@ -162,6 +227,18 @@ mod tests {
         assert_eq!("P3DX-SH".parse(), Ok(RobotModel::P3dxSh));
         assert!("p3at".parse::<RobotModel>().unwrap_err().contains("p3dx or p3dx-sh"));
         assert_eq!(RobotModel::P3dxSh.to_string(), "p3dx-sh");
+    }
+
+    #[test]
+    fn model_settings_resolve_or_name_both_models() {
+        assert_eq!(ModelSetting::Auto.resolve("p3dx-sh"), Ok(RobotModel::P3dxSh));
+        assert_eq!(ModelSetting::Fixed(RobotModel::P3dx).resolve("P3DX"), Ok(RobotModel::P3dx));
+        let err = ModelSetting::Fixed(RobotModel::P3dx).resolve("p3dx-sh").unwrap_err();
+        assert!(err.contains("\"p3dx-sh\"") && err.contains("configured for p3dx"), "{err}");
+        assert!(ModelSetting::Auto.resolve("p3at").unwrap_err().contains("p3at"));
+        assert_eq!("auto".parse(), Ok(ModelSetting::Auto));
+        assert_eq!("p3dx-sh".parse(), Ok(ModelSetting::Fixed(RobotModel::P3dxSh)));
+        assert_eq!(ModelSetting::Fixed(RobotModel::P3dxSh).to_string(), "p3dx-sh");
     }
 
     #[test]

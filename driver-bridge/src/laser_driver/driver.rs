@@ -9,8 +9,10 @@
 //!    last rate that worked is tried first.
 //! 2. at the configured rate: stop continuous output (`0x20 0x25`, in case it is still on), read
 //!    the status (`0x31`) and type (`0x3A`), select 180 degrees at 1 degree (`0x3B`), and when
-//!    the units differ from the configured ones, write them in installation mode (`0x20 0x00`
-//!    with the password, `0x74`, `0x77`);
+//!    the units differ from the configured ones or the measuring mode is not 0 (8 m/80 m, the
+//!    13-bit ranges it decodes), write both in installation mode (`0x20 0x00` with the
+//!    password, `0x74`, `0x77`) and read the status again: a scanner that still reports another
+//!    mode is refused with an error naming it;
 //! 3. start continuous output (`0x20 0x24`) and publish every `0xB0` scan.
 //!
 //! The session ends on a read or write error (device lost), a request with no answer, a refused
@@ -20,8 +22,11 @@
 //!
 //! Scans are stamped with the monotonic time of the read that completed the telegram, minus the
 //! line time, at the current rate, of the telegram and of the bytes that came after it in the same
-//! read: the scanner sends a sweep right after measuring it, so that is when the sweep ended. A
-//! stamp is never earlier than the one before it.
+//! read: the bytes of a telegram arrive over its line time (96.9 ms at 38400 baud), and the
+//! scanner starts a telegram when the sweep it carries is complete, so that is when the sweep was
+//! measured. (A scanner that starts telegrams as soon as the line is free carries a sweep
+//! completed up to one mirror revolution, 13.3 ms, before.) A stamp is never earlier than the
+//! one before it.
 
 use std::io;
 use std::sync::Arc;
@@ -40,7 +45,7 @@ use crate::lms200::emulator::EMULATOR_MARK;
 use crate::lms200::scan::SCAN_COMMAND;
 use crate::lms200::telegram::{ADDRESS_TO_SCANNER, encode_telegram};
 use crate::lms200::{
-    BaudRate, Frame, OperatingMode, ParserStats, Reply, ReplyError, Request, Scan, StreamParser, Units,
+    BaudRate, Frame, OperatingMode, ParserStats, Reply, ReplyError, Request, Scan, StreamParser, Units, measuring_mode,
 };
 
 /// Why a session ended.
@@ -80,6 +85,17 @@ pub enum SessionError {
         request: String,
         /// What was wrong.
         source: ReplyError,
+    },
+    /// The scanner is in a measuring mode the driver does not decode and did not take mode 0.
+    #[error(
+        "the scanner measures in mode {mode:#04x} ({}) and did not take mode 0x00 ({}), the only mode whose \
+         13-bit ranges this driver decodes",
+        measuring_mode::describe(*mode),
+        measuring_mode::describe(measuring_mode::STANDARD)
+    )]
+    MeasuringMode {
+        /// The mode it is in.
+        mode: u8,
     },
     /// Scans stopped coming.
     #[error("no scan for {seconds:.1} s while streaming")]
@@ -327,8 +343,25 @@ impl<K: Connector, O: Outputs, C: Clock> LaserDriver<K, O, C> {
         }
 
         let units = self.config.units;
-        if status.units != units {
-            self.write_units(units)?;
+        if status.units != units || status.measuring_mode != measuring_mode::STANDARD {
+            if status.measuring_mode != measuring_mode::STANDARD {
+                tracing::warn!(
+                    "the scanner is in measuring mode {:#04x} ({}); setting mode 0x00 ({}), the one this driver decodes",
+                    status.measuring_mode,
+                    measuring_mode::describe(status.measuring_mode),
+                    measuring_mode::describe(measuring_mode::STANDARD)
+                );
+            }
+            self.write_config(units, status.measuring_mode)?;
+            // What the scanner says it measures now, not what it was asked to.
+            let payload = self.exchange(&Request::Status, reply_timeout, attempts)?;
+            let now = decode(&Request::Status, &payload, |r| r.status_reply())?;
+            if now.measuring_mode != measuring_mode::STANDARD {
+                return Err(SessionError::MeasuringMode { mode: now.measuring_mode });
+            }
+            if now.units != units {
+                return Err(SessionError::Refused { request: format!("units {units} (it reports {})", now.units) });
+            }
         }
 
         let start = Request::SwitchMode(OperatingMode::ContinuousAll);
@@ -344,8 +377,9 @@ impl<K: Connector, O: Outputs, C: Clock> LaserDriver<K, O, C> {
         Ok(())
     }
 
-    /// Writes the units into the scanner's configuration (installation mode, read, write).
-    fn write_units(&mut self, units: Units) -> Result<(), SessionError> {
+    /// Writes the units and measuring mode 0 into the scanner's configuration (installation
+    /// mode, read, write); `mode_was` is the measuring mode it reported, for the error.
+    fn write_config(&mut self, units: Units, mode_was: u8) -> Result<(), SessionError> {
         let reply_timeout = LaserDriverConfig::duration(self.config.reply_timeout_s);
         let mode_timeout = LaserDriverConfig::duration(self.config.mode_switch_timeout_s);
         let config_timeout = LaserDriverConfig::duration(self.config.config_timeout_s);
@@ -353,16 +387,25 @@ impl<K: Connector, O: Outputs, C: Clock> LaserDriver<K, O, C> {
 
         let install = Request::SwitchMode(OperatingMode::INSTALLATION);
         let payload = self.exchange(&install, mode_timeout, attempts)?;
-        self.expect_mode_accepted(&install, &payload)?;
+        match self.expect_mode_accepted(&install, &payload) {
+            // Without installation mode the measuring mode stays what it is.
+            Err(SessionError::Refused { .. }) if mode_was != measuring_mode::STANDARD => {
+                return Err(SessionError::MeasuringMode { mode: mode_was });
+            }
+            other => other?,
+        }
         let payload = self.exchange(&Request::ReadConfig, reply_timeout, attempts)?;
         let config = decode(&Request::ReadConfig, &payload, |r| r.config())?;
-        let write = Request::WriteConfig(config.with_units(units));
+        let write = Request::WriteConfig(config.with_units(units).with_measuring_mode(measuring_mode::STANDARD));
         let payload = self.exchange(&write, config_timeout, attempts)?;
         let (accepted, now) = decode(&write, &payload, |r| r.config_written())?;
+        if now.measuring_mode() != measuring_mode::STANDARD {
+            return Err(SessionError::MeasuringMode { mode: if accepted { now.measuring_mode() } else { mode_was } });
+        }
         if !accepted || now.units() != Some(units) {
             return Err(SessionError::Refused { request: write.to_string() });
         }
-        tracing::info!("scanner configured for {units}");
+        tracing::info!("scanner configured for {units}, measuring mode 0x00");
         Ok(())
     }
 

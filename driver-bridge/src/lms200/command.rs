@@ -548,6 +548,12 @@ impl Config {
     pub fn measuring_mode(&self) -> u8 {
         self.0[Self::MEASURING_MODE]
     }
+
+    /// The same configuration with another measuring mode.
+    pub fn with_measuring_mode(mut self, mode: u8) -> Config {
+        self.0[Self::MEASURING_MODE] = mode;
+        self
+    }
 }
 
 #[cfg(test)]

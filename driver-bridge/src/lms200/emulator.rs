@@ -122,6 +122,7 @@ pub struct Lms200Emulator {
     timing: OutputTiming,
     mode: u8,
     config: Config,
+    password: [u8; 8],
     angle_deg: u16,
     resolution_cdeg: u16,
     /// The newest sweep sent; none since streaming began.
@@ -155,6 +156,7 @@ impl Lms200Emulator {
             timing,
             mode: OperatingMode::OnRequest.byte(),
             config: Config::emulator_default(),
+            password: INSTALLATION_PASSWORD,
             angle_deg: 180,
             resolution_cdeg: 100,
             last_sweep_sent: None,
@@ -167,7 +169,14 @@ impl Lms200Emulator {
     /// The same scanner with its configuration in another measuring mode (as a unit left so by
     /// other software).
     pub fn with_measuring_mode(mut self, mode: u8) -> Self {
-        self.config.0[Config::MEASURING_MODE] = mode;
+        self.config = self.config.with_measuring_mode(mode);
+        self
+    }
+
+    /// The same scanner with another installation password (a unit whose owner changed it):
+    /// its configuration cannot be written with the standard one.
+    pub fn with_installation_password(mut self, password: [u8; 8]) -> Self {
+        self.password = password;
         self
     }
 
@@ -340,7 +349,7 @@ impl Lms200Emulator {
         match request {
             Request::SwitchMode(mode) => {
                 let accepted = match mode {
-                    OperatingMode::Installation { password } => password == INSTALLATION_PASSWORD,
+                    OperatingMode::Installation { password } => password == self.password,
                     _ => true,
                 };
                 let start = out.len();

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use crate::arcos::RobotModel;
+use crate::arcos::ModelSetting;
 use crate::motor_bridge::{Bridge, BridgeConfig, Ports};
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -19,7 +19,8 @@ use sd_notify::NotifyState;
 /// controller node or a stop command make it send zero velocity until fresh commands arrive;
 /// velocities and accelerations are limited (see --print-config). A lost serial port or TCP
 /// connection is reopened with backoff; a robot left open by an earlier session is closed and
-/// synchronised again.
+/// synchronised again. On a serial line it switches to 38400 baud with HOSTBAUD when the robot
+/// offers it, as ARIA does.
 ///
 /// Under systemd (Type=notify) it reports READY=1 once iceoryx2 is up, WATCHDOG=1 every cycle
 /// and STATUS= once a second. SIGTERM or SIGINT send VEL 0, RVEL 0, ENABLE 0 and CLOSE to the
@@ -31,10 +32,14 @@ struct Args {
     /// (127.0.0.1:8101) or the emulator [default: from the config, /dev/ttyS0].
     #[arg(long, value_name = "PATH|HOST:PORT")]
     port: Option<String>,
-    /// Robot model, which sets the conversion factors [default: from the config, p3dx].
-    #[arg(long, value_name = "p3dx|p3dx-sh")]
-    model: Option<RobotModel>,
-    /// Serial line rate (ignored on TCP) [default: from the config, 9600].
+    /// Robot model, which sets the conversion factors: auto takes the subclass the robot
+    /// reports; with p3dx or p3dx-sh a robot that reports another is refused [default: from
+    /// the config, auto].
+    #[arg(long, value_name = "auto|p3dx|p3dx-sh")]
+    model: Option<ModelSetting>,
+    /// Serial line rate to connect at (ignored on TCP); the bridge then switches to 38400 with
+    /// HOSTBAUD when the robot offers it (connection.switch_to_baud) [default: from the config,
+    /// 9600].
     #[arg(long)]
     baud: Option<u32>,
     /// TOML configuration [default: /etc/mmae/motor-bridge.toml if it exists].
@@ -114,7 +119,11 @@ fn run(args: Args) -> Result<()> {
         "motor bridge running"
     );
     let _ = sd_notify::notify(&[NotifyState::Ready, NotifyState::Status("running, connecting to the robot")]);
-    if bridge.run(&terminate) {
+    let closed = bridge.run(&terminate);
+    if let Some(why) = bridge.refusal() {
+        anyhow::bail!("refused the robot on {}: {why}", config.port);
+    }
+    if closed {
         tracing::info!("terminated: sent VEL 0, RVEL 0, ENABLE 0, CLOSE; {}", bridge.summary());
     } else {
         tracing::info!("terminated with no robot connection open; {}", bridge.summary());

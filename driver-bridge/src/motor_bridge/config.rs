@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::arcos::RobotModel;
+use crate::arcos::ModelSetting;
 use crate::link::Endpoint;
 
 /// Everything the motor bridge can be told.
@@ -15,9 +15,10 @@ use crate::link::Endpoint;
 pub struct BridgeConfig {
     /// Serial device of the robot, or `host:port` of MobileSim/AMRISim (`127.0.0.1:8101`).
     pub port: String,
-    /// Robot model: `p3dx` or `p3dx-sh` (they differ in DistConvFactor).
-    pub model: RobotModel,
-    /// Serial line rate, baud (ignored on TCP). ARIA connects at 9600.
+    /// Robot model: `auto` (the subclass the robot reports), `p3dx` or `p3dx-sh` (they differ in
+    /// DistConvFactor); a robot that reports another model than a fixed one is refused.
+    pub model: ModelSetting,
+    /// Serial line rate to connect at, baud (ignored on TCP). ARIA connects at 9600.
     pub baud: u32,
     /// Prefix of the iceoryx2 service names ("" for the standard names).
     pub service_prefix: String,
@@ -85,13 +86,19 @@ pub struct ConnectionConfig {
     pub request_config: bool,
     /// Enable the motors after opening (off: the bridge only reports odometry).
     pub enable_motors: bool,
+    /// Switch a serial line to this rate with HOSTBAUD when the robot's CONFIGpac offers it
+    /// (AUTOBAUD), as ARIA's SwitchToBaudRate does: 9600, 19200, 38400, 57600 or 115200; 0 never.
+    pub switch_to_baud: u32,
+    /// After HOSTBAUD, go back to the old rate if no packet arrives at the new one within this
+    /// long, seconds.
+    pub switch_baud_timeout_s: f64,
 }
 
 impl Default for BridgeConfig {
     fn default() -> Self {
         Self {
             port: "/dev/ttyS0".into(),
-            model: RobotModel::P3dx,
+            model: ModelSetting::Auto,
             baud: 9600,
             service_prefix: String::new(),
             period_s: 0.1,
@@ -137,6 +144,8 @@ impl Default for ConnectionConfig {
             pulse_period_s: 1.0,
             request_config: true,
             enable_motors: true,
+            switch_to_baud: 38400,
+            switch_baud_timeout_s: 0.9,
         }
     }
 }
@@ -243,10 +252,17 @@ impl BridgeConfig {
             ("connection.reconnect_initial_s", c.reconnect_initial_s),
             ("connection.reconnect_max_s", c.reconnect_max_s),
             ("connection.pulse_period_s", c.pulse_period_s),
+            ("connection.switch_baud_timeout_s", c.switch_baud_timeout_s),
         ] {
             check(positive(value), key, &value, "must be a positive number of seconds")?;
         }
         check(c.max_sync_attempts > 0, "connection.max_sync_attempts", &c.max_sync_attempts, "must be at least 1")?;
+        check(
+            c.switch_to_baud == 0 || crate::arcos::command::id::HOST_BAUD_RATES.contains(&c.switch_to_baud),
+            "connection.switch_to_baud",
+            &c.switch_to_baud,
+            "must be 0 (never) or 9600, 19200, 38400, 57600 or 115200",
+        )?;
         check(
             c.pulse_period_s < 2.0,
             "connection.pulse_period_s",
@@ -264,9 +280,10 @@ impl BridgeConfig {
             "# mmae-motor-bridge configuration; every key is optional.\n\
              # Serial device of the robot, or host:port of MobileSim/AMRISim (127.0.0.1:8101).\n\
              port = \"{}\"\n\
-             # Robot model: p3dx or p3dx-sh (they differ in DistConvFactor).\n\
+             # Robot model: auto (the subclass the robot reports), p3dx or p3dx-sh (they differ in\n\
+             # DistConvFactor); a robot that reports another model than a fixed one is refused.\n\
              model = \"{}\"\n\
-             # Serial line rate, baud (ignored on TCP).\n\
+             # Serial line rate to connect at, baud (ignored on TCP).\n\
              baud = {}\n\
              # Prefix of the iceoryx2 service names (empty: the standard names).\n\
              service_prefix = \"{}\"\n\
@@ -312,7 +329,12 @@ impl BridgeConfig {
              # Ask for the robot's CONFIGpac after opening.\n\
              request_config = {}\n\
              # Enable the motors after opening (false: odometry only).\n\
-             enable_motors = {}\n",
+             enable_motors = {}\n\
+             # Switch a serial line to this rate with HOSTBAUD when the robot offers it (AUTOBAUD):\n\
+             # 9600, 19200, 38400, 57600 or 115200; 0 never.\n\
+             switch_to_baud = {}\n\
+             # Go back to the old rate if no packet comes at the new one within this long, seconds.\n\
+             switch_baud_timeout_s = {}\n",
             d.port,
             d.model,
             d.baud,
@@ -336,6 +358,8 @@ impl BridgeConfig {
             c.pulse_period_s,
             c.request_config,
             c.enable_motors,
+            c.switch_to_baud,
+            c.switch_baud_timeout_s,
         )
     }
 }
@@ -350,7 +374,8 @@ mod tests {
         let c =
             BridgeConfig::from_toml("model = \"p3dx-sh\"\nport = \"127.0.0.1:8101\"\n[limits]\nmax_linear_mps = 0.4\n")
                 .unwrap();
-        assert_eq!(c.model, RobotModel::P3dxSh);
+        assert_eq!(c.model, ModelSetting::Fixed(crate::arcos::RobotModel::P3dxSh));
+        assert_eq!(BridgeConfig::default().model, ModelSetting::Auto);
         assert_eq!(c.endpoint().unwrap(), Endpoint::Tcp("127.0.0.1:8101".into()));
         assert_eq!(c.limits.max_linear_mps, 0.4);
         assert_eq!(c.limits.max_angular_rps, LimitsConfig::default().max_angular_rps);
@@ -364,6 +389,7 @@ mod tests {
             ("[limits]\nmax_linear_mps = 3.0\n", "limits.max_linear_mps"),
             ("[watchdog]\ncommand_timeout_s = 0\n", "watchdog.command_timeout_s"),
             ("[connection]\npulse_period_s = 2.5\n", "connection.pulse_period_s"),
+            ("[connection]\nswitch_to_baud = 500000\n", "connection.switch_to_baud"),
             ("port = \"\"\n", "port"),
         ] {
             let err = BridgeConfig::from_toml(text).unwrap_err().to_string();

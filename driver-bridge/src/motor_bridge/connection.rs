@@ -8,6 +8,11 @@
 //! arrives CONFIG (optional) and ENABLE 1. A robot still open from an earlier session answers
 //! the syncs with SIPs (SYNC0 is a PULSE to it): it is sent CLOSE, again for every SIP, until
 //! the SIPs stop, and the handshake starts over.
+//!
+//! On a serial line, a CONFIGpac that offers AUTOBAUD makes it switch the line to
+//! `switch_to_baud` as ARIA does: HOSTBAUD, then the caller changes its own rate
+//! ([`Event::SetBaud`]) and a PULSE goes out; if no packet comes at the new rate within
+//! `switch_baud_timeout_s`, it goes back to the old rate.
 
 use crate::arcos::command::{self, Command, id};
 use crate::arcos::config_packet::{ConfigPacket, ConfigPacketError, TYPE_CONFIG};
@@ -126,6 +131,27 @@ pub enum Event {
     BadSip(SipError),
     /// A CONFIGpac that did not decode.
     BadConfig(ConfigPacketError),
+    /// The caller must set its serial line to this rate, after writing what is queued (the
+    /// HOSTBAUD), then send a PULSE.
+    SetBaud {
+        /// The new rate.
+        baud: u32,
+        /// Whether this goes back to the old rate after no packet came at the new one.
+        reverting: bool,
+    },
+    /// A packet arrived at the rate switched to.
+    BaudSwitched {
+        /// The rate.
+        baud: u32,
+    },
+}
+
+/// A HOSTBAUD sent, waiting for the first packet at the new rate.
+#[derive(Debug, Clone, Copy)]
+struct Switch {
+    from: u32,
+    to: u32,
+    since_ns: u64,
 }
 
 #[derive(Debug, Clone)]
@@ -139,6 +165,9 @@ struct State {
     last_sip_ns: u64,
     last_close_ns: u64,
     last_sip_moving: bool,
+    /// The serial line's rate; `None` on TCP.
+    line_baud: Option<u32>,
+    switch: Option<Switch>,
 }
 
 /// One ARCOS connection from the client side.
@@ -167,17 +196,27 @@ impl Connection {
                 last_sip_ns: 0,
                 last_close_ns: 0,
                 last_sip_moving: false,
+                line_baud: None,
+                switch: None,
             },
         }
     }
 
-    /// Starts the handshake on a freshly opened link: sends SYNC0.
-    pub fn start(&mut self, now_ns: u64, out: &mut Vec<u8>) {
+    /// Starts the handshake on a freshly opened link (a serial line at `line_baud`, or TCP:
+    /// `None`): sends SYNC0.
+    pub fn start(&mut self, now_ns: u64, line_baud: Option<u32>, out: &mut Vec<u8>) {
         self.parser.clear();
         let s = &mut self.state;
         s.sync_attempts = 0;
         s.last_sip_moving = false;
+        s.line_baud = line_baud;
+        s.switch = None;
         s.restart_sync(now_ns, out);
+    }
+
+    /// The serial line's rate as the connection has set it (`None` on TCP).
+    pub fn line_baud(&self) -> Option<u32> {
+        self.state.line_baud
     }
 
     /// Handles bytes from the robot.
@@ -279,6 +318,9 @@ impl State {
 
     fn handle(&mut self, packet: Packet<'_>, now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
         let is_sip = sip::is_standard_sip(packet.id);
+        if let Some(switch) = self.switch.take() {
+            events.push(Event::BaudSwitched { baud: switch.to });
+        }
         match self.phase {
             Phase::Idle => {}
             Phase::Syncing { step } => {
@@ -331,7 +373,13 @@ impl State {
                     }
                 } else if packet.id == TYPE_CONFIG {
                     match ConfigPacket::decode(packet) {
-                        Ok(c) => events.push(Event::Config(c)),
+                        Ok(c) => {
+                            let autobaud = c.autobaud;
+                            events.push(Event::Config(c));
+                            if autobaud {
+                                self.switch_baud(now_ns, out, events);
+                            }
+                        }
                         Err(e) => events.push(Event::BadConfig(e)),
                     }
                 }
@@ -339,8 +387,30 @@ impl State {
         }
     }
 
+    /// Sends HOSTBAUD for `switch_to_baud` if the line is serial and slower.
+    fn switch_baud(&mut self, now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
+        let to = self.config.switch_to_baud;
+        let Some(from) = self.line_baud else { return };
+        let Some(index) = id::HOST_BAUD_RATES.iter().position(|&r| r == to) else { return };
+        if to <= from {
+            return;
+        }
+        command::encode_int(id::HOSTBAUD, index as i32, out);
+        self.line_baud = Some(to);
+        self.switch = Some(Switch { from, to, since_ns: now_ns });
+        events.push(Event::SetBaud { baud: to, reverting: false });
+    }
+
     fn poll(&mut self, now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
         let c = self.config;
+        if let Some(switch) = self.switch
+            && now_ns.saturating_sub(switch.since_ns) > ns(c.switch_baud_timeout_s)
+        {
+            // The robot did not answer at the new rate: as ARIA, back to the old one.
+            self.switch = None;
+            self.line_baud = Some(switch.from);
+            events.push(Event::SetBaud { baud: switch.from, reverting: true });
+        }
         match self.phase {
             Phase::Idle => {}
             Phase::Syncing { .. } => {
@@ -412,7 +482,7 @@ mod tests {
                 events: Vec::new(),
                 to_robot: Vec::new(),
             };
-            b.conn.start(b.now_ns, &mut b.to_robot);
+            b.conn.start(b.now_ns, None, &mut b.to_robot);
             b
         }
 
@@ -484,7 +554,7 @@ mod tests {
     fn silence_fails_the_handshake_and_an_open_link() {
         let mut conn = Connection::new(ConnectionConfig::default());
         let (mut out, mut events) = (Vec::new(), Vec::new());
-        conn.start(0, &mut out);
+        conn.start(0, None, &mut out);
         assert_eq!(out, [0xFA, 0xFB, 0x03, 0x00, 0x00, 0x00]);
         let mut t = 0;
         while conn.phase() != Phase::Idle {
@@ -505,6 +575,78 @@ mod tests {
         }
         assert!(matches!(b.events[..], [Event::Failed(Failure::SipTimeout { .. })]));
         assert!(b.now_ns - t0 <= 1_100 * MS);
+    }
+
+    /// Runs the connection on a serial line at `line` baud against the emulator, both ends
+    /// hearing each other only at the same rate, as the caller of [`Event::SetBaud`] does;
+    /// `deaf_after_switch`: the robot never answers at the new rate.
+    fn serial_run(deaf_after_switch: bool) -> (Connection, P3dxEmulator, Vec<Event>) {
+        let mut conn = Connection::new(ConnectionConfig::default());
+        let mut emu = P3dxEmulator::new(RobotModel::P3dx);
+        let (mut line, mut now) = (9600u32, 1_000 * MS);
+        let (mut to_robot, mut events) = (Vec::new(), Vec::new());
+        conn.start(now, Some(line), &mut to_robot);
+        let mut switched = false;
+        for _ in 0..300 {
+            let t = now as f64 * 1e-9;
+            let mut to_client = Vec::new();
+            if line == emu.host_baud() && !(deaf_after_switch && switched) {
+                emu.receive(&std::mem::take(&mut to_robot), t, &mut to_client);
+            }
+            to_robot.clear();
+            emu.motion(t, 0.01);
+            if emu.sip_due(t) {
+                emu.send_sip(&BaseState::default(), t, &mut to_client);
+            }
+            if line != emu.host_baud() || (deaf_after_switch && switched) {
+                to_client.clear();
+            }
+            let before = events.len();
+            conn.receive(&to_client, now, &mut to_robot, &mut events);
+            conn.poll(now, &mut to_robot, &mut events);
+            for e in &events[before..] {
+                if let Event::SetBaud { baud, .. } = e {
+                    // The HOSTBAUD queued goes out at the old rate, then the line changes.
+                    if line == emu.host_baud() {
+                        emu.receive(&std::mem::take(&mut to_robot), t, &mut Vec::new());
+                    }
+                    to_robot.clear();
+                    line = *baud;
+                    switched = true;
+                    conn.send_pulse(&mut to_robot);
+                }
+            }
+            now += 10 * MS;
+        }
+        (conn, emu, events)
+    }
+
+    #[test]
+    fn a_serial_line_is_switched_to_38400_when_the_robot_offers_autobaud() {
+        let (conn, emu, events) = serial_run(false);
+        assert!(conn.is_open(), "{events:?}");
+        assert_eq!((conn.line_baud(), emu.host_baud()), (Some(38400), 38400));
+        assert!(events.contains(&Event::SetBaud { baud: 38400, reverting: false }));
+        assert!(events.contains(&Event::BaudSwitched { baud: 38400 }));
+        // SIPs keep coming at the new rate.
+        let after = events.iter().position(|e| matches!(e, Event::BaudSwitched { .. })).unwrap();
+        assert!(events[after..].iter().filter(|e| matches!(e, Event::Sip(_))).count() >= 10);
+        // Over TCP there is no line to switch.
+        let mut b = Bench::new(P3dxEmulator::new(RobotModel::P3dx));
+        b.run_until_open(100);
+        for _ in 0..30 {
+            b.step();
+        }
+        assert!(!b.events.iter().any(|e| matches!(e, Event::SetBaud { .. })));
+        assert_eq!(b.emu.host_baud(), 9600);
+    }
+
+    #[test]
+    fn no_answer_at_the_new_rate_goes_back_to_the_old_one() {
+        let (conn, _, events) = serial_run(true);
+        assert!(events.contains(&Event::SetBaud { baud: 9600, reverting: true }), "{events:?}");
+        assert!(!events.iter().any(|e| matches!(e, Event::BaudSwitched { .. })));
+        assert_ne!(conn.line_baud(), Some(38400));
     }
 
     #[test]

@@ -32,6 +32,7 @@ use super::limits::VelocityLimiter;
 use super::odom::{OdomContext, odometry_from_sip};
 use super::output::{Output, OutputPolicy, to_arcos_units};
 use super::watchdog::{CommandWatchdog, Decision};
+use crate::arcos::ModelSetting;
 
 /// Longest wait for bytes from the robot in one pass of the loop.
 pub const LINK_READ_TIMEOUT: Duration = Duration::from_millis(10);
@@ -113,6 +114,12 @@ pub struct Bridge<'p, C: Clock> {
     policy: OutputPolicy,
     integrator: OdometryIntegrator,
     identity: Option<RobotIdentity>,
+    /// Why the robot was refused (its model disagrees with the configured one); the loop ends.
+    refusal: Option<String>,
+    /// The rate HOSTBAUD last switched the line to: after a loss the robot may still be there.
+    switched_baud: Option<u32>,
+    /// Open the next link at `switched_baud` rather than the configured rate.
+    open_at_switched: bool,
     ever_open: bool,
     /// Controller nodes alive at the last node check.
     known_controllers: Vec<UniqueNodeId>,
@@ -144,7 +151,11 @@ impl<'p, C: Clock> Bridge<'p, C> {
         let endpoint = config.endpoint()?;
         let now = clock.now_ns();
         let c = config.connection;
-        let factors = config.model.factors();
+        // Until the robot says what it is, the configured model or, for auto, the P3-DX's.
+        let factors = match config.model {
+            ModelSetting::Fixed(model) => model.factors(),
+            ModelSetting::Auto => crate::arcos::RobotModel::P3dx.factors(),
+        };
         Ok(Self {
             endpoint,
             factors,
@@ -160,6 +171,9 @@ impl<'p, C: Clock> Bridge<'p, C> {
             policy: OutputPolicy::new(ns(c.pulse_period_s), HOLD_ZERO_NS),
             integrator: OdometryIntegrator::new(factors),
             identity: None,
+            refusal: None,
+            switched_baud: None,
+            open_at_switched: false,
             ever_open: false,
             known_controllers: Vec::new(),
             status: NodeStatus::new(node_names::MOTOR_BRIDGE, std::process::id(), now),
@@ -185,10 +199,16 @@ impl<'p, C: Clock> Bridge<'p, C> {
     /// [`shutdown`](Self::shutdown)'s answer.
     pub fn run(&mut self, terminate: &AtomicBool) -> bool {
         self.publish_status(self.clock.now_ns(), Some(LifecycleState::Starting));
-        while !terminate.load(Ordering::Relaxed) {
+        while !terminate.load(Ordering::Relaxed) && self.refusal.is_none() {
             self.step();
         }
         self.shutdown()
+    }
+
+    /// Why the robot was refused, if it was: its model disagrees with the configured one. The
+    /// loop has ended and the robot was closed; the process should exit with this error.
+    pub fn refusal(&self) -> Option<&str> {
+        self.refusal.as_deref()
     }
 
     /// One pass of the loop.
@@ -268,7 +288,11 @@ impl<'p, C: Clock> Bridge<'p, C> {
         if !self.backoff.ready(now) {
             return;
         }
-        match Link::open(&self.endpoint, self.config.baud, LINK_READ_TIMEOUT) {
+        let baud = match (self.open_at_switched, self.switched_baud) {
+            (true, Some(switched)) => switched,
+            _ => self.config.baud,
+        };
+        match Link::open(&self.endpoint, baud, LINK_READ_TIMEOUT) {
             Ok(mut link) => {
                 let _ = link.clear_input();
                 tracing::info!(link = %link.describe(), "link open, syncing with the robot");
@@ -276,8 +300,9 @@ impl<'p, C: Clock> Bridge<'p, C> {
                 if self.counters.links_opened > 1 {
                     self.counters.reconnects += 1;
                 }
+                let line_baud = link.baud_rate();
                 self.link = Some(link);
-                self.conn.start(now, &mut self.out);
+                self.conn.start(now, line_baud, &mut self.out);
             }
             Err(e) => {
                 self.backoff.failed(now);
@@ -343,13 +368,7 @@ impl<'p, C: Clock> Bridge<'p, C> {
                         emulated = identity.is_emulated(),
                         "robot answered the handshake, opening"
                     );
-                    if !identity.subclass.eq_ignore_ascii_case(self.config.model.name()) {
-                        tracing::warn!(
-                            "the robot says it is a {:?}, the bridge is configured for {}: positions may be scaled wrongly",
-                            identity.subclass,
-                            self.config.model
-                        );
-                    }
+                    self.use_model_of(&identity.subclass);
                     self.identity = Some(identity);
                 }
                 Event::Opened => {
@@ -362,15 +381,28 @@ impl<'p, C: Clock> Bridge<'p, C> {
                     self.status.set_last_error("");
                     self.publish_status(now, None);
                 }
-                Event::Config(c) => tracing::info!(
-                    subclass = %c.subclass,
-                    serial = %c.serial,
-                    watchdog_ms = c.watchdog_ms,
-                    trans_vel_max = c.trans_vel_max,
-                    rot_vel_max = c.rot_vel_max,
-                    "robot configuration"
-                ),
+                Event::Config(c) => {
+                    tracing::info!(
+                        subclass = %c.subclass,
+                        serial = %c.serial,
+                        watchdog_ms = c.watchdog_ms,
+                        trans_vel_max = c.trans_vel_max,
+                        rot_vel_max = c.rot_vel_max,
+                        autobaud = c.autobaud,
+                        "robot configuration"
+                    );
+                    self.use_model_of(&c.subclass);
+                }
+                Event::SetBaud { baud, reverting } => self.set_line_baud(baud, reverting),
+                Event::BaudSwitched { baud } => {
+                    tracing::info!("the robot answers at {baud} baud");
+                    self.switched_baud = Some(baud);
+                }
                 Event::Failed(failure) => {
+                    if matches!(failure, super::connection::Failure::NoAnswer { .. }) && self.switched_baud.is_some() {
+                        // The robot may still be at the rate HOSTBAUD set: try there, then back.
+                        self.open_at_switched = !self.open_at_switched;
+                    }
                     let text = format!("connection to {} failed: {failure}", self.endpoint);
                     self.lose_link(&text);
                 }
@@ -380,6 +412,47 @@ impl<'p, C: Clock> Bridge<'p, C> {
             }
         }
         self.events = events;
+    }
+
+    /// Takes the conversion factors of the model the robot reports, or refuses the robot if
+    /// it disagrees with a fixed model (the loop then closes it and ends).
+    fn use_model_of(&mut self, subclass: &str) {
+        match self.config.model.resolve(subclass) {
+            Ok(model) => {
+                if model.factors() != self.factors {
+                    tracing::info!("driving the robot as a {model} (the subclass it reports)");
+                    self.factors = model.factors();
+                    self.integrator = OdometryIntegrator::new(self.factors);
+                }
+            }
+            Err(why) => {
+                tracing::error!("refusing the robot: {why}");
+                self.status.set_last_error(&why);
+                self.conn.close(&mut self.out);
+                self.flush();
+                self.refusal = Some(why);
+            }
+        }
+    }
+
+    /// Sets the serial line to `baud` after the HOSTBAUD queued is written, then pulses.
+    fn set_line_baud(&mut self, baud: u32, reverting: bool) {
+        self.flush();
+        let Some(link) = &mut self.link else { return };
+        match link.set_baud_rate(baud) {
+            Ok(()) if reverting => tracing::warn!("no answer at the new rate: the line is back at {baud} baud"),
+            Ok(()) => tracing::info!("HOSTBAUD sent: the line is at {baud} baud now"),
+            Err(e) => {
+                let why = format!("setting the line to {baud} baud: {e}");
+                self.lose_link(&why);
+                return;
+            }
+        }
+        if reverting {
+            self.switched_baud = None;
+            self.open_at_switched = false;
+        }
+        self.conn.send_pulse(&mut self.out);
     }
 
     fn drain_commands(&mut self, now: u64) -> bool {
