@@ -1,6 +1,6 @@
 //! Starting the robot stack's processes from this executable: the emulator (`mmae emulate`)
 //! and the daemons (`mmae __daemon NAME`, the same code as the installed binaries), for
-//! `mmae demo` and `mmae bench stack`.
+//! `mmae demo` and `mmae bench stack`: [`launch`] starts the whole emulated stack.
 
 use std::ffi::OsString;
 use std::io::{BufRead, BufReader};
@@ -10,6 +10,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
+use mmae_driver_bridge::lms200::OutputTiming;
 use serde_json::Value;
 
 /// One child process of the stack, stopped (SIGTERM, then SIGKILL) when dropped.
@@ -121,4 +122,140 @@ impl Drop for RemoveDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
     }
+}
+
+/// The LMS200 line rates the emulated stack can run at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LmsBaud {
+    /// RS-232: 181 values in 96.9 ms, 9.4-10.3 scans/s.
+    #[value(name = "38400")]
+    B38400,
+    /// RS-422: 7.4 ms a telegram, every sweep of the 75 Hz mirror.
+    #[value(name = "500000")]
+    B500k,
+}
+
+impl LmsBaud {
+    /// Bits per second.
+    pub fn bits_per_second(self) -> u32 {
+        match self {
+            LmsBaud::B38400 => 38400,
+            LmsBaud::B500k => 500_000,
+        }
+    }
+}
+
+/// The emulator's LMS200 output timing as a command-line value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LmsOutput {
+    /// A telegram starts on the first sweep completed after the line is free (9.375 scans/s
+    /// at 38400 baud).
+    NextSweep,
+    /// A telegram starts as soon as the line is free (10.32 scans/s at 38400 baud).
+    FreeLine,
+}
+
+impl LmsOutput {
+    /// The timing.
+    pub fn timing(self) -> OutputTiming {
+        match self {
+            LmsOutput::NextSweep => OutputTiming::NextSweep,
+            LmsOutput::FreeLine => OutputTiming::FreeLine,
+        }
+    }
+}
+
+/// What [`launch`] starts.
+#[derive(Debug, Clone)]
+pub struct StackOptions {
+    /// World: a built-in name or a map file.
+    pub world: String,
+    /// Start pose `x,y,theta_degrees`; `None`: the world's first.
+    pub start: Option<mmae_sim::Pose>,
+    /// Laser range noise, metres.
+    pub noise: f64,
+    /// Controller mode: `zci`, `pgci` or `smae`.
+    pub mode: &'static str,
+    /// Controller weights.
+    pub weights: PathBuf,
+    /// The laser driver's line rate.
+    pub lms_baud: LmsBaud,
+    /// The emulated scanner's output timing.
+    pub lms_output: LmsOutput,
+    /// Seconds between the emulator's status reports.
+    pub status_period_s: f64,
+    /// iceoryx2 service prefix of the daemons.
+    pub prefix: String,
+}
+
+/// The emulated stack, running: stopped in order (controller, bridge, driver, emulator) by
+/// [`stop`](RunningStack::stop) or when dropped.
+pub struct RunningStack {
+    /// The emulator's JSON reports.
+    pub reports: mpsc::Receiver<Value>,
+    /// The daemons, bridge first.
+    pub daemons: Vec<Process>,
+    emulator: Process,
+    emulator_stdin: Option<ChildStdin>,
+    _ports: RemoveDir,
+}
+
+impl RunningStack {
+    /// Stops the controller first, then the bridge (it stops the motors), the driver and the
+    /// emulator.
+    pub fn stop(&mut self) {
+        for name in ["controller", "motor-bridge", "laser-driver"] {
+            if let Some(p) = self.daemons.iter_mut().find(|p| p.name == name) {
+                p.stop(Duration::from_secs(3));
+            }
+        }
+        if let Some(mut stdin) = self.emulator_stdin.take() {
+            let _ = std::io::Write::write_all(&mut stdin, b"quit\n");
+        }
+        self.emulator.stop(Duration::from_secs(3));
+    }
+}
+
+impl Drop for RunningStack {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// Starts `mmae emulate` with an LMS200 and a P3-DX on ptys in a temporary folder, then the
+/// motor bridge, the laser driver and the controller on them, with their logs in `logs`.
+pub fn launch(options: &StackOptions, logs: &Path) -> Result<RunningStack> {
+    let ports = std::env::temp_dir().join(format!("mmae-stack-{}-{}", std::process::id(), options.prefix));
+    std::fs::create_dir_all(&ports).with_context(|| format!("creating {}", ports.display()))?;
+    let remove = RemoveDir(ports.clone());
+    let (lms, p3dx) = (ports.join("lms200"), ports.join("p3dx"));
+    let mut emulate: Vec<OsString> = vec!["--world".into(), options.world.clone().into()];
+    emulate.extend(["--status-period".into(), options.status_period_s.to_string().into()]);
+    emulate.extend(["--lms-pty".into(), lms.clone().into(), "--arcos-pty".into(), p3dx.clone().into()]);
+    emulate.extend(["--noise".into(), options.noise.to_string().into()]);
+    emulate.extend(["--lms-output".into(), options.lms_output.timing().name().into()]);
+    if let Some(start) = options.start {
+        emulate.extend(["--start".into(), format!("{},{},{}", start.x, start.y, start.theta.to_degrees()).into()]);
+    }
+    let (emulator, emulator_stdin, reports) = start_emulator(&emulate, logs)?;
+    let with_prefix = |mut v: Vec<OsString>| {
+        v.extend(["--service-prefix".into(), options.prefix.clone().into()]);
+        v
+    };
+    let baud = options.lms_baud.bits_per_second().to_string();
+    let daemons = vec![
+        start_daemon("motor-bridge", &with_prefix(vec!["--port".into(), p3dx.into()]), logs)?,
+        start_daemon("laser-driver", &with_prefix(vec!["--port".into(), lms.into(), "--baud".into(), baud.into()]), logs)?,
+        start_daemon(
+            "controller",
+            &with_prefix(vec![
+                "--weights".into(),
+                options.weights.clone().into(),
+                "--mode".into(),
+                options.mode.into(),
+            ]),
+            logs,
+        )?,
+    ];
+    Ok(RunningStack { reports, daemons, emulator, emulator_stdin, _ports: remove })
 }

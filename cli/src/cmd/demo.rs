@@ -1,7 +1,7 @@
 //! `mmae demo`: the whole robot stack against the emulator, in separate processes.
 
 use std::ffi::OsString;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -15,7 +15,7 @@ use mmae_sim::render::{RenderOptions, Track, render_png};
 use mmae_sim::trajectory::TrajectoryPoint;
 use serde_json::Value;
 
-use crate::stack::{Process, RemoveDir, start_daemon, start_emulator};
+use crate::stack::{LmsBaud, LmsOutput, Process, StackOptions, launch};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum ModeArg {
@@ -72,6 +72,13 @@ pub struct Args {
     /// Output folder for the trajectory PNG, its CSV and the processes' logs.
     #[arg(long, default_value = "demo-out")]
     out: PathBuf,
+    /// The LMS200's line rate: 38400 (RS-232, 9.4-10.3 scans/s) or 500000 (RS-422, 75 scans/s).
+    #[arg(long, value_enum, default_value = "38400")]
+    lms_baud: LmsBaud,
+    /// When the emulated LMS200 starts a telegram: on the next sweep after the line is free, or
+    /// as soon as it is free.
+    #[arg(long, value_enum, default_value = "next-sweep")]
+    lms_output: LmsOutput,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -88,11 +95,6 @@ pub fn run(args: Args) -> Result<()> {
     let world = World::resolve(&args.world).with_context(|| format!("loading the world {:?}", args.world))?;
     let logs = args.out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
-    let ports = std::env::temp_dir().join(format!("mmae-demo-{}", std::process::id()));
-    std::fs::create_dir_all(&ports).with_context(|| format!("creating {}", ports.display()))?;
-    let _remove_ports = RemoveDir(ports.clone());
-    let lms = ports.join("lms200");
-    let p3dx = ports.join("p3dx");
     let prefix = format!("demo-{}", std::process::id());
 
     let interrupted = Arc::new(AtomicBool::new(false));
@@ -100,35 +102,26 @@ pub fn run(args: Args) -> Result<()> {
         signal_hook::flag::register(signal, Arc::clone(&interrupted)).context("installing the signal handler")?;
     }
 
-    // The emulator first: the daemons open its ptys.
-    let mut emulate: Vec<OsString> = ["--world", &args.world, "--status-period", "0.1"].map(OsString::from).to_vec();
-    emulate.extend(["--lms-pty".into(), lms.clone().into(), "--arcos-pty".into(), p3dx.clone().into()]);
-    emulate.extend(["--noise".into(), args.noise.to_string().into()]);
-    if let Some(start) = args.start {
-        emulate.extend(["--start".into(), format!("{},{},{}", start.x, start.y, start.theta.to_degrees()).into()]);
-    }
-    let (mut emulator, emulator_stdin, reports) = start_emulator(&emulate, &logs)?;
-
-    let prefix_args = |mut v: Vec<OsString>| {
-        v.extend(["--service-prefix".into(), prefix.clone().into()]);
-        v
+    let options = StackOptions {
+        world: args.world.clone(),
+        start: args.start,
+        noise: args.noise,
+        mode: args.mode.name(),
+        weights: weights.clone(),
+        lms_baud: args.lms_baud,
+        lms_output: args.lms_output,
+        status_period_s: 0.1,
+        prefix: prefix.clone(),
     };
-    let mut stack = vec![
-        start_daemon("motor-bridge", &prefix_args(vec!["--port".into(), p3dx.clone().into()]), &logs)?,
-        start_daemon("laser-driver", &prefix_args(vec!["--port".into(), lms.clone().into()]), &logs)?,
-        start_daemon(
-            "controller",
-            &prefix_args(vec!["--weights".into(), weights.clone().into(), "--mode".into(), args.mode.name().into()]),
-            &logs,
-        )?,
-    ];
+    let mut stack = launch(&options, &logs)?;
     eprintln!(
-        "demo: {} in {}, {} weights {}; processes {}, logs in {}",
+        "demo: {} in {}, weights {}, LMS200 at {} baud ({}); processes {}, logs in {}",
         args.mode.name(),
         world.name,
-        args.mode.name(),
         weights.display(),
-        stack.iter().map(|p| format!("{} (pid {})", p.name, p.child.id())).collect::<Vec<_>>().join(", "),
+        args.lms_baud.bits_per_second(),
+        args.lms_output.timing(),
+        stack.daemons.iter().map(|p| format!("{} (pid {})", p.name, p.child.id())).collect::<Vec<_>>().join(", "),
         logs.display()
     );
 
@@ -136,18 +129,9 @@ pub fn run(args: Args) -> Result<()> {
     let node = mmae_ipc::create_node(None)?;
     let commands = open_cmd_vel(&node, &services)?.subscriber()?;
 
-    let outcome = drive(&args, &reports, &commands, &mut stack, &interrupted);
-
-    // Stop the controller first, then the bridge (it stops the motors), then the rest.
-    for name in ["controller", "motor-bridge", "laser-driver"] {
-        if let Some(p) = stack.iter_mut().find(|p| p.name == name) {
-            p.stop(Duration::from_secs(3));
-        }
-    }
-    if let Some(mut stdin) = emulator_stdin {
-        let _ = writeln!(stdin, "quit");
-    }
-    emulator.stop(Duration::from_secs(3));
+    let outcome = drive(&args, &stack.reports, &commands, &mut stack.daemons, &interrupted);
+    // The controller first, then the bridge (it stops the motors), then the rest.
+    stack.stop();
     let outcome = outcome?;
 
     let csv = args.out.join("trajectory.csv");
@@ -170,6 +154,13 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         println!("time to collision: more than {:.1} s", outcome.driven_s);
     }
+    println!(
+        "scans: {} ({:.2}/s); frames the network stepped with: {} from scans, {} missing",
+        outcome.scans,
+        outcome.scans as f64 / outcome.driven_s.max(1e-9),
+        outcome.frames_used,
+        outcome.frames_missing
+    );
     println!("trajectory: {} ({})", png.display(), csv.display());
     if let Some(reason) = outcome.aborted {
         bail!("{reason}");
@@ -183,6 +174,11 @@ struct Outcome {
     driven_s: f64,
     distance_m: f64,
     aborted: Option<String>,
+    /// Scan telegrams the emulated LMS200 sent while the robot drove.
+    scans: u64,
+    /// Commands computed from a scan, and from a missing frame, while the robot drove.
+    frames_used: u64,
+    frames_missing: u64,
 }
 
 /// Follows the emulator's reports until the duration, a collision, Ctrl-C or a dead process.
@@ -199,8 +195,16 @@ fn drive(
     let mut last_command: Option<VelocityCommand> = None;
     let mut last_print = Instant::now();
     let mut distance_start = 0.0;
-    let mut outcome =
-        Outcome { trajectory: Vec::new(), collision_s: None, driven_s: 0.0, distance_m: 0.0, aborted: None };
+    let mut outcome = Outcome {
+        trajectory: Vec::new(),
+        collision_s: None,
+        driven_s: 0.0,
+        distance_m: 0.0,
+        aborted: None,
+        scans: 0,
+        frames_used: 0,
+        frames_missing: 0,
+    };
     let started = Instant::now();
     loop {
         if interrupted.load(Ordering::Relaxed) {
@@ -221,6 +225,13 @@ fn drive(
             break;
         }
         while let Ok(Some(sample)) = commands.receive() {
+            if moving_since.is_some() && sample.flags & cmd_flags::STOP == 0 {
+                if sample.input_stamp_ns == 0 {
+                    outcome.frames_missing += 1;
+                } else {
+                    outcome.frames_used += 1;
+                }
+            }
             last_command = Some(*sample);
         }
         let report = match reports.recv_timeout(Duration::from_millis(200)) {
@@ -231,6 +242,10 @@ fn drive(
                 break;
             }
         };
+        if report["event"] == "scan" {
+            outcome.scans += u64::from(moving_since.is_some());
+            continue;
+        }
         let t = report["t_s"].as_f64().unwrap_or(0.0);
         if report["type"] == "event" && report["event"] == "commanded" && moving_since.is_none() {
             let v = report["linear_mps"].as_f64().unwrap_or(0.0);
