@@ -245,7 +245,11 @@ pub fn launch(options: &StackOptions, logs: &Path) -> Result<RunningStack> {
     let baud = options.lms_baud.bits_per_second().to_string();
     let daemons = vec![
         start_daemon("motor-bridge", &with_prefix(vec!["--port".into(), p3dx.into()]), logs)?,
-        start_daemon("laser-driver", &with_prefix(vec!["--port".into(), lms.into(), "--baud".into(), baud.into()]), logs)?,
+        start_daemon(
+            "laser-driver",
+            &with_prefix(vec!["--port".into(), lms.into(), "--baud".into(), baud.into()]),
+            logs,
+        )?,
         start_daemon(
             "controller",
             &with_prefix(vec![

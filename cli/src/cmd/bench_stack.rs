@@ -10,7 +10,7 @@ use mmae_engine::{Engine, EngineConfig, Mode};
 use mmae_ipc::{Services, monotonic_now_ns, open_cmd_vel, open_scan};
 use serde_json::json;
 
-use crate::stack::{LmsBaud, LmsOutput, RemoveDir, StackOptions, launch};
+use crate::stack::{LmsBaud, LmsOutput, StackOptions, launch};
 
 /// Runs the emulator, laser driver, controller and motor bridge (short corridor, shipped SMAE)
 /// and measures from a subscriber beside them, after a few seconds of warm-up:
@@ -89,8 +89,8 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
     }
     let engine = engine_step_us(&args.weights)?;
     let logs = std::env::temp_dir().join(format!("mmae-bench-stack-{}", std::process::id()));
+    // The logs stay when the bench fails, for a look; they go when it succeeds.
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
-    let _remove = RemoveDir(logs.clone());
     let prefix = format!("bench-stack-{}", std::process::id());
     let options = StackOptions {
         world: "short".into(),
@@ -103,7 +103,7 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
         status_period_s: 1.0,
         prefix: prefix.clone(),
     };
-    let stack = launch(&options, &logs)?;
+    let mut stack = launch(&options, &logs)?;
 
     let services = Services::new(&prefix)?;
     let node = mmae_ipc::create_node(None)?;
@@ -161,19 +161,29 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
                 truths_ns.push(t);
             }
         }
-        for p in &stack.daemons {
-            let _ = p; // the daemons are checked below through what they publish
+        for p in stack.daemons.iter_mut() {
+            if let Ok(Some(status)) = p.child.try_wait() {
+                bail!("{} exited ({status}) during the measurement; its log is in {}", p.name, logs.display());
+            }
         }
     }
     let span_s = measuring_from_ns.map_or(0.0, |t0| (monotonic_now_ns() - t0) as f64 / 1e9);
     if seen_commands.len() < 10 || seen_scans.len() < 10 {
-        bail!("only {} scans and {} commands in {span_s:.0} s; is the stack running?", seen_scans.len(), seen_commands.len());
+        bail!(
+            "only {} scans and {} commands in {span_s:.0} s; is the stack running?",
+            seen_scans.len(),
+            seen_commands.len()
+        );
     }
     truths_ns.sort_unstable();
     // The sweep a stamp belongs to: the nearest true measurement time.
     let truth_of = |stamp: u64| -> Option<u64> {
         let i = truths_ns.partition_point(|&t| t < stamp);
-        [i.checked_sub(1), Some(i)].into_iter().flatten().filter_map(|j| truths_ns.get(j).copied()).min_by_key(|&t| t.abs_diff(stamp))
+        [i.checked_sub(1), Some(i)]
+            .into_iter()
+            .flatten()
+            .filter_map(|j| truths_ns.get(j).copied())
+            .min_by_key(|&t| t.abs_diff(stamp))
     };
     let scan_received = |stamp: u64| seen_scans.iter().find(|s| s.stamp_ns == stamp).map(|s| s.received_ns);
 
@@ -238,5 +248,7 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
         }
         println!("engine step alone: {:.0} us (p50), {:.0} us (p99)", engine.0, engine.1);
     }
+    drop(stack);
+    let _ = std::fs::remove_dir_all(&logs);
     Ok(())
 }
