@@ -34,12 +34,13 @@ fn the_shipped_smae_drives_the_short_corridor_for_60_s_without_a_collision() {
     let driven = end["distance_m"].as_f64().unwrap() - start["distance_m"].as_f64().unwrap();
     // The paper's success rule as this project states it: kept moving, at least 0.1 m/s on average.
     assert!(driven >= 6.0, "drove only {driven:.1} m in 60 s\n{}", stack.logs());
-    // A command every 100 ms on the real clock: the schedule is absolute, so over a minute the
-    // mean period is 100 ms to well within a percent, and no tick was skipped.
+    // A command for every scan: the emulated LMS200 at 38400 baud sends one every eight sweeps
+    // of its 75 Hz mirror (106.7 ms), so over a minute the mean period is that to well within a
+    // percent, and no step was skipped.
     let (seq0, t_first) = stamps[0];
     let (seq1, t_last) = *stamps.last().unwrap();
     let mean_ms = (t_last - t_first) as f64 / 1e6 / (seq1 - seq0) as f64;
-    assert!((mean_ms - 100.0).abs() < 0.5, "mean command period {mean_ms:.3} ms");
+    assert!((mean_ms - 8000.0 / 75.0).abs() < 0.5, "mean command period {mean_ms:.3} ms");
     assert!(stamps.len() as u64 >= (seq1 - seq0 + 1) * 95 / 100, "commands lost on the way: {}", stamps.len());
     assert!(stamps.windows(2).all(|w| w[1].0 > w[0].0), "sequence numbers go back");
 }

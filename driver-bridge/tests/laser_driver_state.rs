@@ -399,7 +399,7 @@ fn stamp_errors_ms(r: &Run) -> Vec<f64> {
         .iter()
         .map(|scan| {
             let t = scan.stamp_ns as f64 / 1e9;
-            let sweep = b.sent.iter().filter(|s| s.sweep.measured_s <= t + 1e-6).last().expect("a sweep before it");
+            let sweep = b.sent.iter().rev().find(|s| s.sweep.measured_s <= t + 1e-6).expect("a sweep before it");
             (t - sweep.sweep.measured_s) * 1e3
         })
         .collect()

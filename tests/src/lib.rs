@@ -241,6 +241,10 @@ pub struct StackOptions {
     pub status_period_s: f64,
     /// Start the controller (false for teleop).
     pub controller: bool,
+    /// The laser driver's line rate.
+    pub lms_baud: u32,
+    /// The emulated LMS200's output timing: `next-sweep` or `free-line`.
+    pub lms_output: &'static str,
 }
 
 impl Default for StackOptions {
@@ -251,6 +255,8 @@ impl Default for StackOptions {
             weights: workspace_root().join("weights/reactive/smae.mmae"),
             status_period_s: 0.1,
             controller: true,
+            lms_baud: 38400,
+            lms_output: "next-sweep",
         }
     }
 }
@@ -289,6 +295,8 @@ impl Stack {
                 p3dx.clone().into(),
                 os("--status-period"),
                 os(&options.status_period_s.to_string()),
+                os("--lms-output"),
+                os(options.lms_output),
             ],
             dir.path(),
         );
@@ -305,7 +313,7 @@ impl Stack {
         let laser_driver = Daemon::start(
             "laser-driver",
             &binary("mmae-laser-driver"),
-            &prefix_args(vec![os("--port"), lms.into()]),
+            &prefix_args(vec![os("--port"), lms.into(), os("--baud"), os(&options.lms_baud.to_string())]),
             dir.path(),
         );
         let controller = options.controller.then(|| {

@@ -82,7 +82,9 @@ impl LineFaults {
     }
 
     /// Applies the faults to `bytes` the device sends at `now_s`; returns what reaches the host.
-    pub fn from_device(&mut self, bytes: &[u8], now_s: f64) -> Vec<u8> {
+    /// Garbage goes in only while the line is otherwise idle (`line_idle`: nothing more of the
+    /// device's is on its way), so it falls between telegrams, as noise on a quiet line does.
+    pub fn from_device(&mut self, bytes: &[u8], now_s: f64, line_idle: bool) -> Vec<u8> {
         if self.silent {
             return Vec::new();
         }
@@ -99,7 +101,7 @@ impl LineFaults {
             }
             out.push(b);
         }
-        if self.garbage && now_s >= self.next_garbage_s {
+        if self.garbage && line_idle && now_s >= self.next_garbage_s {
             self.next_garbage_s = now_s + 0.1;
             let n = self.rng.random_range(1..24);
             for _ in 0..n {
@@ -208,7 +210,7 @@ mod tests {
     fn a_healthy_line_passes_bytes_untouched() {
         let mut line = LineFaults::new(1);
         let bytes: Vec<u8> = (0..=255).collect();
-        assert_eq!(line.from_device(&bytes, 0.0), bytes);
+        assert_eq!(line.from_device(&bytes, 0.0, true), bytes);
         assert_eq!(line.to_device(&bytes), &bytes[..]);
         assert!(!line.any(0.0));
     }
@@ -220,7 +222,7 @@ mod tests {
             let mut line = LineFaults::new(7);
             line.drop_probability = 0.1;
             line.corrupt_probability = 0.05;
-            let out = line.from_device(&bytes, 0.0);
+            let out = line.from_device(&bytes, 0.0, true);
             (out, line.dropped, line.corrupted)
         };
         let (out, dropped, corrupted) = run();
@@ -235,19 +237,19 @@ mod tests {
     fn a_stall_holds_output_and_releases_it_in_order() {
         let mut line = LineFaults::new(1);
         line.stalled_until_s = 1.0;
-        assert!(line.from_device(&[1, 2], 0.5).is_empty());
-        assert!(line.from_device(&[3], 0.9).is_empty());
-        assert_eq!(line.from_device(&[4], 1.0), vec![1, 2, 3, 4]);
+        assert!(line.from_device(&[1, 2], 0.5, true).is_empty());
+        assert!(line.from_device(&[3], 0.9, true).is_empty());
+        assert_eq!(line.from_device(&[4], 1.0, true), vec![1, 2, 3, 4]);
     }
 
     #[test]
     fn a_silent_device_neither_hears_nor_speaks() {
         let mut line = LineFaults::new(1);
         line.silent = true;
-        assert!(line.from_device(&[1, 2, 3], 0.0).is_empty());
+        assert!(line.from_device(&[1, 2, 3], 0.0, true).is_empty());
         assert!(line.to_device(&[1, 2, 3]).is_empty());
         line.clear();
-        assert_eq!(line.from_device(&[1], 0.0), vec![1]);
+        assert_eq!(line.from_device(&[1], 0.0, true), vec![1]);
     }
 
     #[test]
@@ -256,10 +258,16 @@ mod tests {
         line.garbage = true;
         let mut total = 0;
         for i in 0..100 {
-            total += line.from_device(&[], i as f64 * 0.01).len();
+            total += line.from_device(&[], i as f64 * 0.01, true).len();
         }
         assert_eq!(line.injected as usize, total);
         assert!(total >= 10, "{total}");
+        // Never inside a telegram: only while the line is idle.
+        let before = line.injected;
+        for i in 100..200 {
+            assert_eq!(line.from_device(&[7], i as f64 * 0.01, false), vec![7]);
+        }
+        assert_eq!(line.injected, before);
     }
 
     #[test]

@@ -381,7 +381,7 @@ impl Emulator {
             self.arcos_tx.send(bytes, self.p3dx.host_baud(), now_s);
         }
         if let Some(TcpServer { client: Some(client), .. }) = &mut self.arcos_tcp {
-            let out = self.tcp_faults.from_device(bytes, now_s);
+            let out = self.tcp_faults.from_device(bytes, now_s, true);
             if !out.is_empty()
                 && client.write_all(&out).is_err()
                 && let Some(server) = &mut self.arcos_tcp
@@ -404,7 +404,7 @@ impl Emulator {
                 out.extend(bytes.iter().map(|_| rng.random::<u8>()));
             }
         });
-        let out = line.faults.from_device(&out, now_s);
+        let out = line.faults.from_device(&out, now_s, self.arcos_tx.busy_until_s().is_none());
         if !out.is_empty() {
             let _ = line.port.write(&out);
         }
@@ -485,7 +485,7 @@ impl Emulator {
                 out.extend(bytes.iter().map(|_| rng.random::<u8>()));
             }
         });
-        let out = line.faults.from_device(&out, now_s);
+        let out = line.faults.from_device(&out, now_s, device.line_idle());
         if !out.is_empty() {
             let _ = line.port.write(&out);
         }

@@ -199,10 +199,9 @@ impl Lms200Emulator {
         loop {
             let crc_errors = self.parser.stats().crc_errors;
             let frame = self.parser.next_frame();
-            for _ in crc_errors..self.parser.stats().crc_errors {
-                out.push(NACK);
-                self.nacks_sent += 1;
-            }
+            let bad = self.parser.stats().crc_errors - crc_errors;
+            out.extend(std::iter::repeat_n(NACK, bad as usize));
+            self.nacks_sent += bad;
             match frame {
                 Some(Frame::Telegram(telegram)) => self.answer(&telegram.payload, now_s, &mut out),
                 Some(Frame::Ack | Frame::Nack) => {}
@@ -231,6 +230,11 @@ impl Lms200Emulator {
     pub fn transmit_with_rate(&mut self, now_s: f64, f: impl FnMut(&[u8], u32)) {
         self.settle_baud(now_s);
         self.line.take_due_with_rate(now_s, f);
+    }
+
+    /// Whether nothing is on its way out (every byte queued has been transmitted).
+    pub fn line_idle(&self) -> bool {
+        self.line.busy_until_s().is_none()
     }
 
     /// When the telegram on the line now ends (a caller that wakes then hands its last byte

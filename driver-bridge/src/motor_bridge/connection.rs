@@ -11,7 +11,8 @@
 //!
 //! On a serial line, a CONFIGpac that offers AUTOBAUD makes it switch the line to
 //! `switch_to_baud` as ARIA does: HOSTBAUD, then the caller changes its own rate
-//! ([`Event::SetBaud`]) and a PULSE goes out; if no packet comes at the new rate within
+//! ([`Event::SetBaud`], 10 ms later, as ARIA waits) and a PULSE goes out; if no packet comes
+//! at the new rate within
 //! `switch_baud_timeout_s`, it goes back to the old rate.
 
 use crate::arcos::command::{self, Command, id};
@@ -139,6 +140,10 @@ pub enum Event {
         /// Whether this goes back to the old rate after no packet came at the new one.
         reverting: bool,
     },
+    /// Two syncs went unanswered on a serial line: a robot may still be open at another rate
+    /// from an earlier session (HOSTBAUD lasts until it closes). The caller sends CLOSE at each
+    /// of [`HOST_BAUD_RATES`](id::HOST_BAUD_RATES) and returns to the line's rate, as ARIA does.
+    CloseAtEveryRate,
     /// A packet arrived at the rate switched to.
     BaudSwitched {
         /// The rate.
@@ -146,13 +151,19 @@ pub enum Event {
     },
 }
 
-/// A HOSTBAUD sent, waiting for the first packet at the new rate.
+/// A HOSTBAUD sent: the line changes [`HOSTBAUD_SETTLE_NS`] later (`changed`), then the first
+/// packet at the new rate is awaited.
 #[derive(Debug, Clone, Copy)]
 struct Switch {
     from: u32,
     to: u32,
     since_ns: u64,
+    changed: bool,
 }
+
+/// Time between HOSTBAUD and changing the host's own rate, so the command is through the
+/// robot's port first (ARIA waits 10 ms too).
+const HOSTBAUD_SETTLE_NS: u64 = 10_000_000;
 
 #[derive(Debug, Clone)]
 struct State {
@@ -318,7 +329,7 @@ impl State {
 
     fn handle(&mut self, packet: Packet<'_>, now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
         let is_sip = sip::is_standard_sip(packet.id);
-        if let Some(switch) = self.switch.take() {
+        if let Some(switch) = self.switch.take_if(|s| s.changed) {
             events.push(Event::BaudSwitched { baud: switch.to });
         }
         match self.phase {
@@ -377,7 +388,7 @@ impl State {
                             let autobaud = c.autobaud;
                             events.push(Event::Config(c));
                             if autobaud {
-                                self.switch_baud(now_ns, out, events);
+                                self.switch_baud(now_ns, out);
                             }
                         }
                         Err(e) => events.push(Event::BadConfig(e)),
@@ -387,8 +398,9 @@ impl State {
         }
     }
 
-    /// Sends HOSTBAUD for `switch_to_baud` if the line is serial and slower.
-    fn switch_baud(&mut self, now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
+    /// Sends HOSTBAUD for `switch_to_baud` if the line is serial and slower; the line follows
+    /// from [`poll`](Self::poll).
+    fn switch_baud(&mut self, now_ns: u64, out: &mut Vec<u8>) {
         let to = self.config.switch_to_baud;
         let Some(from) = self.line_baud else { return };
         let Some(index) = id::HOST_BAUD_RATES.iter().position(|&r| r == to) else { return };
@@ -396,20 +408,26 @@ impl State {
             return;
         }
         command::encode_int(id::HOSTBAUD, index as i32, out);
-        self.line_baud = Some(to);
-        self.switch = Some(Switch { from, to, since_ns: now_ns });
-        events.push(Event::SetBaud { baud: to, reverting: false });
+        self.switch = Some(Switch { from, to, since_ns: now_ns, changed: false });
     }
 
     fn poll(&mut self, now_ns: u64, out: &mut Vec<u8>, events: &mut Vec<Event>) {
         let c = self.config;
-        if let Some(switch) = self.switch
-            && now_ns.saturating_sub(switch.since_ns) > ns(c.switch_baud_timeout_s)
-        {
-            // The robot did not answer at the new rate: as ARIA, back to the old one.
-            self.switch = None;
-            self.line_baud = Some(switch.from);
-            events.push(Event::SetBaud { baud: switch.from, reverting: true });
+        match self.switch {
+            Some(mut switch) if !switch.changed && now_ns.saturating_sub(switch.since_ns) >= HOSTBAUD_SETTLE_NS => {
+                switch.changed = true;
+                switch.since_ns = now_ns;
+                self.switch = Some(switch);
+                self.line_baud = Some(switch.to);
+                events.push(Event::SetBaud { baud: switch.to, reverting: false });
+            }
+            Some(switch) if switch.changed && now_ns.saturating_sub(switch.since_ns) > ns(c.switch_baud_timeout_s) => {
+                // The robot did not answer at the new rate: as ARIA, back to the old one.
+                self.switch = None;
+                self.line_baud = Some(switch.from);
+                events.push(Event::SetBaud { baud: switch.from, reverting: true });
+            }
+            _ => {}
         }
         match self.phase {
             Phase::Idle => {}
@@ -419,6 +437,9 @@ impl State {
                         let attempts = self.sync_attempts;
                         self.fail(Failure::NoAnswer { attempts }, now_ns, events);
                     } else {
+                        if self.sync_attempts == 2 && self.line_baud.is_some() {
+                            events.push(Event::CloseAtEveryRate);
+                        }
                         self.restart_sync(now_ns, out);
                     }
                 }
@@ -606,8 +627,8 @@ mod tests {
             conn.poll(now, &mut to_robot, &mut events);
             for e in &events[before..] {
                 if let Event::SetBaud { baud, .. } = e {
-                    // The HOSTBAUD queued goes out at the old rate, then the line changes.
-                    if line == emu.host_baud() {
+                    // What is queued goes out at the old rate, then the line changes.
+                    if line == emu.host_baud() && !(deaf_after_switch && switched) {
                         emu.receive(&std::mem::take(&mut to_robot), t, &mut Vec::new());
                     }
                     to_robot.clear();

@@ -394,6 +394,7 @@ impl<'p, C: Clock> Bridge<'p, C> {
                     self.use_model_of(&c.subclass);
                 }
                 Event::SetBaud { baud, reverting } => self.set_line_baud(baud, reverting),
+                Event::CloseAtEveryRate => self.close_at_every_rate(),
                 Event::BaudSwitched { baud } => {
                     tracing::info!("the robot answers at {baud} baud");
                     self.switched_baud = Some(baud);
@@ -432,6 +433,27 @@ impl<'p, C: Clock> Bridge<'p, C> {
                 self.flush();
                 self.refusal = Some(why);
             }
+        }
+    }
+
+    /// Sends CLOSE at every host rate but the line's, then returns to it: a robot left open at
+    /// another rate by an earlier session closes and comes back at its default rate.
+    fn close_at_every_rate(&mut self) {
+        let Some(link) = &mut self.link else { return };
+        let Some(own) = link.baud_rate() else { return };
+        tracing::info!("no answer at {own} baud: sending CLOSE at the other rates, for a robot left open at one");
+        let mut close = Vec::new();
+        crate::arcos::command::encode_bare(crate::arcos::command::id::CLOSE, &mut close);
+        for rate in crate::arcos::command::id::HOST_BAUD_RATES.into_iter().filter(|&r| r != own) {
+            if link.set_baud_rate(rate).is_ok() {
+                let _ = link.write_all(&close);
+                // The robot's port takes the bytes at that rate before the line changes again.
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+        if let Err(e) = link.set_baud_rate(own) {
+            let why = format!("setting the line back to {own} baud: {e}");
+            self.lose_link(&why);
         }
     }
 
