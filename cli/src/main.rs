@@ -4,6 +4,7 @@
 mod cmd;
 mod progress;
 mod stack;
+mod viz;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -55,6 +56,10 @@ enum Command {
     },
     /// Drive the robot from the keyboard, publishing velocity commands as the controller does.
     Teleop(cmd::teleop::Args),
+    /// Show the running stack in Foxglove: every mmae service on a Foxglove WebSocket server.
+    View(cmd::view::Args),
+    /// Convert data sets to MCAP logs for Foxglove, and MCAP recordings to data sets.
+    Mcap(cmd::mcap::Args),
 }
 
 fn main() -> ExitCode {
@@ -74,6 +79,8 @@ fn main() -> ExitCode {
         Command::Demo(args) => cmd::demo::run(args),
         Command::Daemon { name, args } => return cmd::demo::run_daemon(&name, args),
         Command::Teleop(args) => cmd::teleop::run(args),
+        Command::View(args) => cmd::view::run(args),
+        Command::Mcap(args) => cmd::mcap::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -34,6 +34,9 @@ extern "C" {
 #define MMAE_SERVICE_ODOM_EVENT "mmae/odom/event"
 #define MMAE_SERVICE_STATUS "mmae/status"
 #define MMAE_SERVICE_STATUS_EVENT "mmae/status/event"
+/* The device emulator's true pose of the simulated robot; never on a real robot. */
+#define MMAE_SERVICE_GROUND_TRUTH "mmae/ground_truth"
+#define MMAE_SERVICE_GROUND_TRUTH_EVENT "mmae/ground_truth/event"
 /* A prefixed setup (tests, several robots) puts "<prefix>/" in front of every name. */
 #define MMAE_SERVICE_EVENT_SUFFIX "/event"
 
@@ -44,6 +47,7 @@ extern "C" {
 #define MMAE_TYPE_NAME_VELOCITY_COMMAND "mmae::VelocityCommand"
 #define MMAE_TYPE_NAME_ODOMETRY "mmae::Odometry"
 #define MMAE_TYPE_NAME_NODE_STATUS "mmae::NodeStatus"
+#define MMAE_TYPE_NAME_GROUND_TRUTH "mmae::GroundTruth"
 /* No user header: the Rust side's unit type, "()" with size 0 and alignment 1. */
 #define MMAE_USER_HEADER_TYPE_NAME "()"
 #define MMAE_USER_HEADER_SIZE 0
@@ -87,6 +91,15 @@ extern "C" {
 #define MMAE_QOS_STATUS_MAX_NODES 16
 #define MMAE_QOS_STATUS_ENABLE_SAFE_OVERFLOW 1
 
+#define MMAE_QOS_GROUND_TRUTH_HISTORY_SIZE 1
+#define MMAE_QOS_GROUND_TRUTH_SUBSCRIBER_MAX_BUFFER_SIZE 8
+#define MMAE_QOS_GROUND_TRUTH_SUBSCRIBER_MAX_BORROWED_SAMPLES 2
+#define MMAE_QOS_GROUND_TRUTH_PUBLISHER_MAX_LOANED_SAMPLES 2
+#define MMAE_QOS_GROUND_TRUTH_MAX_PUBLISHERS 2
+#define MMAE_QOS_GROUND_TRUTH_MAX_SUBSCRIBERS 8
+#define MMAE_QOS_GROUND_TRUTH_MAX_NODES 16
+#define MMAE_QOS_GROUND_TRUTH_ENABLE_SAFE_OVERFLOW 1
+
 /*
  * The event service of a topic: max notifiers = the topic's MAX_PUBLISHERS, max listeners =
  * its MAX_SUBSCRIBERS, max nodes = its MAX_NODES, event ids up to MMAE_EVENT_ID_MAX_VALUE,
@@ -124,6 +137,8 @@ extern "C" {
 #define MMAE_STATUS_FLAG_INPUT_STALE (1u << 1)
 #define MMAE_STATUS_FLAG_OUTPUT_SAFE_STOP (1u << 2)
 #define MMAE_STATUS_FLAG_EMULATED (1u << 3)
+
+#define MMAE_TRUTH_FLAG_IN_CONTACT (1u << 0)
 
 /* ---- Enumerations stored as uint8_t ------------------------------------------------------- */
 
@@ -214,10 +229,29 @@ typedef struct mmae_node_status {
     char last_error[MMAE_NODE_STATUS_LAST_ERROR_LEN]; /* last error message, empty if none */
 } mmae_node_status_t;
 
+#define MMAE_GROUND_TRUTH_WORLD_LEN 256
+
+/* The emulator's true state of the simulated robot, in the world's frame. */
+typedef struct mmae_ground_truth {
+    uint64_t stamp_ns;          /* state time, CLOCK_MONOTONIC ns */
+    uint64_t seq;               /* +1 per message from one publisher */
+    double x_m;                 /* world frame position */
+    double y_m;
+    double theta_rad;           /* heading, counter-clockwise from x */
+    double distance_m;          /* driven since the emulator started */
+    uint64_t collisions;        /* collisions since the emulator started */
+    float linear_mps;
+    float angular_rps;          /* counter-clockwise positive */
+    uint32_t flags;             /* MMAE_TRUTH_FLAG_* */
+    uint32_t _pad;              /* zero */
+    char world[MMAE_GROUND_TRUTH_WORLD_LEN]; /* built-in world name or map file; UTF-8, NUL-padded */
+} mmae_ground_truth_t;
+
 MMAE_STATIC_ASSERT(sizeof(mmae_laser_scan_t) == 760, "mmae_laser_scan_t must be 760 bytes");
 MMAE_STATIC_ASSERT(sizeof(mmae_velocity_command_t) == 48, "mmae_velocity_command_t must be 48 bytes");
 MMAE_STATIC_ASSERT(sizeof(mmae_odometry_t) == 72, "mmae_odometry_t must be 72 bytes");
 MMAE_STATIC_ASSERT(sizeof(mmae_node_status_t) == 192, "mmae_node_status_t must be 192 bytes");
+MMAE_STATIC_ASSERT(sizeof(mmae_ground_truth_t) == 328, "mmae_ground_truth_t must be 328 bytes");
 
 #ifdef __cplusplus
 }

@@ -98,6 +98,14 @@ flag_set! {
     }
 }
 
+flag_set! {
+    /// Flags of [`GroundTruth::flags`](crate::GroundTruth::flags).
+    pub mod truth_flags {
+        /// The footprint touches a wall now.
+        IN_CONTACT = 0;
+    }
+}
+
 /// Prints a `flags` value by name; made by each flag module's `display`.
 #[derive(Clone, Copy)]
 pub struct FlagsDisplay {
@@ -156,7 +164,7 @@ mod tests {
 
     #[test]
     fn bits_are_distinct() {
-        for names in [scan_flags::NAMES, cmd_flags::NAMES, odom_flags::NAMES, status_flags::NAMES] {
+        for names in [scan_flags::NAMES, cmd_flags::NAMES, odom_flags::NAMES, status_flags::NAMES, truth_flags::NAMES] {
             let mut seen = 0u32;
             for &(bit, _) in names {
                 assert_eq!(bit.count_ones(), 1);

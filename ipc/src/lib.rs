@@ -3,12 +3,13 @@
 //! The robot's daemons (laser driver, controller, motor bridge) talk over iceoryx2 0.10 shared
 //! memory. This crate is what they, the tests and any outside client agree on:
 //!
-//! - the messages: [`LaserScan`], [`VelocityCommand`], [`Odometry`], [`NodeStatus`], each
+//! - the messages: [`LaserScan`], [`VelocityCommand`], [`Odometry`], [`NodeStatus`] and the
+//!   emulator's [`GroundTruth`], each
 //!   `#[repr(C)]`, fixed size, no pointers, SI units in the field names, explicit padding, and a
 //!   stable iceoryx2 type name; the same structs are in `include/mmae_ipc.h` for C;
 //! - the service names ([`services`]), optionally under a prefix ([`Services`]);
 //! - the QoS of every service ([`Qos`]), and functions that open each topic with exactly that
-//!   QoS ([`open_scan`], [`open_cmd_vel`], [`open_odom`], [`open_status`]);
+//!   QoS ([`open_scan`], [`open_cmd_vel`], [`open_odom`], [`open_status`], [`open_ground_truth`]);
 //! - a [`Publisher`] that sends and then notifies, and a [`Subscriber`] with the listener a
 //!   WaitSet waits on.
 //!
@@ -25,8 +26,9 @@
 //! | `mmae/cmd_vel_executed` | [`VelocityCommand`] | motor bridge (what it sent to the robot) | recorders, monitors | [`Qos::CMD_VEL`] |
 //! | `mmae/odom` | [`Odometry`] (`mmae::Odometry`, 72 B) | motor bridge | recorders, tests | [`Qos::ODOM`]: history 1, buffer 8, 2 publishers |
 //! | `mmae/status` | [`NodeStatus`] (`mmae::NodeStatus`, 192 B) | every daemon | monitors, tests | [`Qos::STATUS`]: history 1, buffer 16, 8 publishers |
+//! | `mmae/ground_truth` | [`GroundTruth`] (`mmae::GroundTruth`, 328 B) | device emulator (never on a robot) | viewers, tests | [`Qos::GROUND_TRUTH`]: history 1, buffer 8, 2 publishers |
 //!
-//! All four admit 8 subscribers and 16 nodes, lend a subscriber 2 samples at once, and overflow
+//! All of them admit 8 subscribers and 16 nodes, lend a subscriber 2 samples at once, and overflow
 //! safely: a full subscriber queue loses its oldest message, a slow reader never blocks a
 //! publisher. Each event service admits one notifier per publisher and one listener per
 //! subscriber, event ids up to [`events::MAX_ID`], and reports publishers created, dropped and
@@ -114,12 +116,14 @@ mod cmd_vel;
 pub mod daemon;
 mod error;
 pub mod flags;
+mod ground_truth;
 mod node;
 mod odom;
 pub mod realtime;
 mod scan;
 pub mod services;
 mod status;
+mod text;
 mod topic;
 
 pub use clock::{Clock, MonotonicClock, SimClock, monotonic_now_ns};
@@ -127,7 +131,8 @@ pub use cmd_vel::{ControlMode, VelocityCommand};
 pub use error::{
     ConnectionError, OpenError, PublisherError, ReceiveError, SendError, SubscriberError, UnknownValue, WaitError,
 };
-pub use flags::{FlagsDisplay, cmd_flags, odom_flags, scan_flags, status_flags};
+pub use flags::{FlagsDisplay, cmd_flags, odom_flags, scan_flags, status_flags, truth_flags};
+pub use ground_truth::GroundTruth;
 pub use node::{NodeError, create_node};
 pub use odom::Odometry;
 pub use scan::{LaserScan, ScanError};
@@ -135,7 +140,7 @@ pub use services::{Qos, Services, ServicesError, TopicNames};
 pub use status::{LifecycleState, NodeStatus};
 pub use topic::{
     EventCounts, Ipc, Message, PublishError, Publisher, RawPublisher, Sample, Subscriber, Topic, events, open_cmd_vel,
-    open_cmd_vel_executed, open_odom, open_scan, open_status, publish, publish_scan,
+    open_cmd_vel_executed, open_ground_truth, open_odom, open_scan, open_status, publish, publish_scan,
 };
 
 pub(crate) use topic::bytes_of;

@@ -34,6 +34,11 @@ pub const ODOM_EVENT: &str = "mmae/odom/event";
 pub const STATUS: &str = "mmae/status";
 /// Event service paired with [`STATUS`].
 pub const STATUS_EVENT: &str = "mmae/status/event";
+/// Publish-subscribe service of [`GroundTruth`](crate::GroundTruth): the device emulator's true
+/// pose of the simulated robot, to viewers and tests. Absent on a real robot.
+pub const GROUND_TRUTH: &str = "mmae/ground_truth";
+/// Event service paired with [`GROUND_TRUTH`].
+pub const GROUND_TRUTH_EVENT: &str = "mmae/ground_truth/event";
 /// What turns a publish-subscribe service name into its event service name.
 pub const EVENT_SUFFIX: &str = "/event";
 
@@ -118,6 +123,20 @@ impl Qos {
         enable_safe_overflow: true,
     };
 
+    /// Ground truth: as odometry, history 1 (a viewer that starts late gets the pose and the
+    /// world at once); buffer 8, 0.4 s at the emulator's 20 Hz; 2 publishers (emulator, and a
+    /// replay tool).
+    pub const GROUND_TRUTH: Qos = Qos {
+        history_size: 1,
+        subscriber_max_buffer_size: 8,
+        subscriber_max_borrowed_samples: 2,
+        publisher_max_loaned_samples: 2,
+        max_publishers: 2,
+        max_subscribers: 8,
+        max_nodes: 16,
+        enable_safe_overflow: true,
+    };
+
     /// Notifiers of the paired event service: one per publisher.
     pub const fn event_max_notifiers(&self) -> usize {
         self.max_publishers
@@ -148,6 +167,7 @@ pub struct Services {
     cmd_vel_executed: TopicNames,
     odom: TopicNames,
     status: TopicNames,
+    ground_truth: TopicNames,
 }
 
 impl Services {
@@ -164,6 +184,7 @@ impl Services {
             cmd_vel_executed: topic_names(prefix, CMD_VEL_EXECUTED)?,
             odom: topic_names(prefix, ODOM)?,
             status: topic_names(prefix, STATUS)?,
+            ground_truth: topic_names(prefix, GROUND_TRUTH)?,
         })
     }
 
@@ -201,6 +222,11 @@ impl Services {
     /// [`STATUS`] and [`STATUS_EVENT`] under the prefix.
     pub fn status(&self) -> &TopicNames {
         &self.status
+    }
+
+    /// [`GROUND_TRUTH`] and [`GROUND_TRUTH_EVENT`] under the prefix.
+    pub fn ground_truth(&self) -> &TopicNames {
+        &self.ground_truth
     }
 }
 
@@ -285,6 +311,8 @@ mod tests {
         assert_eq!(s.odom().event.as_str(), ODOM_EVENT);
         assert_eq!(s.status().data.as_str(), STATUS);
         assert_eq!(s.status().event.as_str(), STATUS_EVENT);
+        assert_eq!(s.ground_truth().data.as_str(), GROUND_TRUTH);
+        assert_eq!(s.ground_truth().event.as_str(), GROUND_TRUTH_EVENT);
         assert_eq!(Services::default(), s);
     }
 
@@ -312,7 +340,7 @@ mod tests {
     #[test]
     fn every_qos_is_creatable() {
         // iceoryx2 refuses a history larger than the buffer when overflow is not safe.
-        for q in [Qos::SCAN, Qos::CMD_VEL, Qos::ODOM, Qos::STATUS] {
+        for q in [Qos::SCAN, Qos::CMD_VEL, Qos::ODOM, Qos::STATUS, Qos::GROUND_TRUTH] {
             assert!(q.enable_safe_overflow || q.history_size <= q.subscriber_max_buffer_size);
             assert!(q.max_nodes >= 2 && q.max_publishers >= 1 && q.max_subscribers >= 1);
         }

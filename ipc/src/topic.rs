@@ -14,7 +14,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 
 use crate::error::{ConnectionError, OpenError, PublisherError, ReceiveError, SendError, SubscriberError, WaitError};
 use crate::services::{Qos, Services, TopicNames};
-use crate::{LaserScan, NodeStatus, Odometry, VelocityCommand};
+use crate::{GroundTruth, LaserScan, NodeStatus, Odometry, VelocityCommand};
 
 /// The iceoryx2 service type every mmae process uses: inter-process, shared memory.
 pub type Ipc = ipc::Service;
@@ -51,6 +51,7 @@ mod sealed {
     impl Sealed for crate::VelocityCommand {}
     impl Sealed for crate::Odometry {}
     impl Sealed for crate::NodeStatus {}
+    impl Sealed for crate::GroundTruth {}
 }
 
 /// A message type of this crate: fixed size, `#[repr(C)]`, with explicit padding only.
@@ -89,6 +90,15 @@ impl Message for Odometry {
     const QOS: Qos = Qos::ODOM;
     fn topic(services: &Services) -> &TopicNames {
         services.odom()
+    }
+}
+
+impl Message for GroundTruth {
+    const TYPE_NAME: &'static str = "mmae::GroundTruth";
+    const SERVICE: &'static str = crate::services::GROUND_TRUTH;
+    const QOS: Qos = Qos::GROUND_TRUTH;
+    fn topic(services: &Services) -> &TopicNames {
+        services.ground_truth()
     }
 }
 
@@ -279,6 +289,12 @@ pub fn open_status(node: &Node<Ipc>, services: &Services) -> Result<Topic<NodeSt
     Topic::open(node, services)
 }
 
+/// Opens the [`GroundTruth`] topic ([`GROUND_TRUTH`](crate::services::GROUND_TRUTH)) with
+/// [`Qos::GROUND_TRUTH`].
+pub fn open_ground_truth(node: &Node<Ipc>, services: &Services) -> Result<Topic<GroundTruth>, OpenError> {
+    Topic::open(node, services)
+}
+
 /// What [`publish`] can fail with, without a service name (the raw publisher does not know it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum PublishError {
@@ -463,5 +479,6 @@ mod tests {
         check::<VelocityCommand>();
         check::<Odometry>();
         check::<NodeStatus>();
+        check::<GroundTruth>();
     }
 }

@@ -9,8 +9,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use mmae_ipc::{
-    ControlMode, LaserScan, LifecycleState, NodeStatus, Odometry, Qos, VelocityCommand, cmd_flags, events, odom_flags,
-    scan_flags, services, status_flags,
+    ControlMode, GroundTruth, LaserScan, LifecycleState, NodeStatus, Odometry, Qos, VelocityCommand, cmd_flags, events,
+    odom_flags, scan_flags, services, status_flags, truth_flags,
 };
 
 /// Size of a field's type, from an accessor, without needing a value.
@@ -90,6 +90,11 @@ fn layouts() -> Vec<StructLayout> {
                 last_error,
             ]
         ),
+        layout!(
+            "mmae_ground_truth_t",
+            GroundTruth,
+            [stamp_ns, seq, x_m, y_m, theta_rad, distance_m, collisions, linear_mps, angular_rps, flags, _pad, world,]
+        ),
     ]
 }
 
@@ -105,11 +110,14 @@ fn string_constants() -> Vec<(&'static str, &'static str)> {
         ("MMAE_SERVICE_ODOM_EVENT", services::ODOM_EVENT),
         ("MMAE_SERVICE_STATUS", services::STATUS),
         ("MMAE_SERVICE_STATUS_EVENT", services::STATUS_EVENT),
+        ("MMAE_SERVICE_GROUND_TRUTH", services::GROUND_TRUTH),
+        ("MMAE_SERVICE_GROUND_TRUTH_EVENT", services::GROUND_TRUTH_EVENT),
         ("MMAE_SERVICE_EVENT_SUFFIX", services::EVENT_SUFFIX),
         ("MMAE_TYPE_NAME_LASER_SCAN", <LaserScan as mmae_ipc::Message>::TYPE_NAME),
         ("MMAE_TYPE_NAME_VELOCITY_COMMAND", <VelocityCommand as mmae_ipc::Message>::TYPE_NAME),
         ("MMAE_TYPE_NAME_ODOMETRY", <Odometry as mmae_ipc::Message>::TYPE_NAME),
         ("MMAE_TYPE_NAME_NODE_STATUS", <NodeStatus as mmae_ipc::Message>::TYPE_NAME),
+        ("MMAE_TYPE_NAME_GROUND_TRUTH", <GroundTruth as mmae_ipc::Message>::TYPE_NAME),
         ("MMAE_USER_HEADER_TYPE_NAME", std::any::type_name::<()>()),
     ]
 }
@@ -121,13 +129,20 @@ fn integer_constants() -> Vec<(String, u64)> {
         ("MMAE_LASER_SCAN_BEAMS".into(), LaserScan::BEAMS as u64),
         ("MMAE_NODE_STATUS_NODE_LEN".into(), NodeStatus::NODE_LEN as u64),
         ("MMAE_NODE_STATUS_LAST_ERROR_LEN".into(), NodeStatus::LAST_ERROR_LEN as u64),
+        ("MMAE_GROUND_TRUTH_WORLD_LEN".into(), GroundTruth::WORLD_LEN as u64),
         ("MMAE_EVENT_ID_SAMPLE".into(), events::SAMPLE.as_value() as u64),
         ("MMAE_EVENT_ID_PUBLISHER_CREATED".into(), events::PUBLISHER_CREATED.as_value() as u64),
         ("MMAE_EVENT_ID_PUBLISHER_DROPPED".into(), events::PUBLISHER_DROPPED.as_value() as u64),
         ("MMAE_EVENT_ID_PUBLISHER_DEAD".into(), events::PUBLISHER_DEAD.as_value() as u64),
         ("MMAE_EVENT_ID_MAX_VALUE".into(), events::MAX_ID as u64),
     ];
-    for (topic, q) in [("SCAN", Qos::SCAN), ("CMD_VEL", Qos::CMD_VEL), ("ODOM", Qos::ODOM), ("STATUS", Qos::STATUS)] {
+    for (topic, q) in [
+        ("SCAN", Qos::SCAN),
+        ("CMD_VEL", Qos::CMD_VEL),
+        ("ODOM", Qos::ODOM),
+        ("STATUS", Qos::STATUS),
+        ("GROUND_TRUTH", Qos::GROUND_TRUTH),
+    ] {
         for (setting, value) in [
             ("HISTORY_SIZE", q.history_size),
             ("SUBSCRIBER_MAX_BUFFER_SIZE", q.subscriber_max_buffer_size),
@@ -146,6 +161,7 @@ fn integer_constants() -> Vec<(String, u64)> {
         ("MMAE_CMD_FLAG_", cmd_flags::NAMES),
         ("MMAE_ODOM_FLAG_", odom_flags::NAMES),
         ("MMAE_STATUS_FLAG_", status_flags::NAMES),
+        ("MMAE_TRUTH_FLAG_", truth_flags::NAMES),
     ] {
         for &(bit, name) in names {
             v.push((format!("{prefix}{name}"), bit as u64));

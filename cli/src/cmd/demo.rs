@@ -69,9 +69,16 @@ pub struct Args {
     /// Start pose as x,y,theta_degrees [default: the world's first starting pose].
     #[arg(long, value_parser = super::parse_pose, allow_hyphen_values = true)]
     start: Option<mmae_sim::Pose>,
-    /// Output folder for the trajectory PNG, its CSV and the processes' logs.
+    /// Output folder for the trajectory PNG, its CSV, the processes' logs and run.mcap (the
+    /// whole run as an MCAP log for Foxglove).
     #[arg(long, default_value = "demo-out")]
     out: PathBuf,
+    /// Also show the run live in Foxglove: `mmae view` serves it on --listen.
+    #[arg(long)]
+    view: bool,
+    /// With --view: the address `mmae view` listens on.
+    #[arg(long, default_value = "127.0.0.1:8765", requires = "view")]
+    listen: std::net::SocketAddr,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -104,10 +111,18 @@ pub fn run(args: Args) -> Result<()> {
     let mut emulate: Vec<OsString> = ["--world", &args.world, "--status-period", "0.1"].map(OsString::from).to_vec();
     emulate.extend(["--lms-pty".into(), lms.clone().into(), "--arcos-pty".into(), p3dx.clone().into()]);
     emulate.extend(["--noise".into(), args.noise.to_string().into()]);
+    emulate.extend(["--service-prefix".into(), prefix.clone().into()]);
     if let Some(start) = args.start {
         emulate.extend(["--start".into(), format!("{},{},{}", start.x, start.y, start.theta.to_degrees()).into()]);
     }
     let (mut emulator, emulator_stdin, reports) = start_emulator(&emulate, &logs)?;
+
+    // The viewer records run.mcap (and serves the run with --view) from before the daemons start.
+    let mcap = args.out.join("run.mcap");
+    let mut viewer = super::view::start_for_demo(&prefix, &mcap, args.view.then_some(args.listen), &logs)?;
+    if args.view {
+        eprintln!("demo: Foxglove: Open connection, Foxglove WebSocket, ws://{}", args.listen);
+    }
 
     let prefix_args = |mut v: Vec<OsString>| {
         v.extend(["--service-prefix".into(), prefix.clone().into()]);
@@ -148,6 +163,7 @@ pub fn run(args: Args) -> Result<()> {
         let _ = writeln!(stdin, "quit");
     }
     emulator.stop(Duration::from_secs(3));
+    viewer.stop(Duration::from_secs(5));
     let outcome = outcome?;
 
     let csv = args.out.join("trajectory.csv");
@@ -171,6 +187,9 @@ pub fn run(args: Args) -> Result<()> {
         println!("time to collision: more than {:.1} s", outcome.driven_s);
     }
     println!("trajectory: {} ({})", png.display(), csv.display());
+    if mcap.exists() {
+        println!("log for Foxglove: {}", mcap.display());
+    }
     if let Some(reason) = outcome.aborted {
         bail!("{reason}");
     }

@@ -9,8 +9,11 @@ use anyhow::{Context, Result, bail};
 use mmae_driver_bridge::arcos::model::RobotModel;
 use mmae_driver_bridge::emulator::runner::{self, RunOptions};
 use mmae_driver_bridge::emulator::{Emulator, EmulatorConfig};
+use mmae_ipc::Services;
 use mmae_ipc::clock::MonotonicClock;
 use mmae_sim::{Pose, World};
+
+use super::emulate_truth::TruthPublisher;
 
 /// Runs a simulated world in real time and exposes its robot as the real devices: an emulated
 /// P3-DX (ARCOS: sync, open, config, SIPs every 100 ms, VEL/RVEL/VEL2/ENABLE/PULSE/CLOSE, the
@@ -23,6 +26,9 @@ use mmae_sim::{Pose, World};
 ///   mmae-motor-bridge --port /tmp/mmae/p3dx
 ///
 /// ARIA programs and other Pioneer clients connect to --arcos-tcp as they connect to MobileSim.
+///
+/// The true pose of the simulated robot and the world it drives in go out on iceoryx2
+/// (mmae/ground_truth, 20 a second, under --service-prefix) for `mmae view` and tests.
 ///
 /// Standard output has one JSON object a line: "ready" (the pty paths), "status" (pose,
 /// velocities, collisions, distance driven), "event" (collision, commanded velocity changed,
@@ -68,6 +74,13 @@ pub struct Args {
     /// Stop at the first collision.
     #[arg(long)]
     stop_on_collision: bool,
+    /// Prefix of the iceoryx2 service name of the ground truth (mmae/ground_truth); give the
+    /// daemons' prefix [default: none, the names the daemons use by default].
+    #[arg(long)]
+    service_prefix: Option<String>,
+    /// Do not publish the ground truth on iceoryx2.
+    #[arg(long)]
+    no_ground_truth: bool,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -101,6 +114,18 @@ pub fn run(args: Args) -> Result<()> {
         arcos_pty: args.arcos_pty,
         arcos_tcp: args.arcos_tcp,
     };
+    // Opened before the devices, so a wrong prefix is an error before anything runs.
+    let mut truth = match (args.no_ground_truth, Services::new(args.service_prefix.as_deref().unwrap_or_default())) {
+        (true, _) => None,
+        (false, Ok(services)) => match TruthPublisher::open(&services, &args.world) {
+            Ok(publisher) => Some(publisher),
+            Err(e) => {
+                eprintln!("no ground truth on iceoryx2: {e:#}");
+                None
+            }
+        },
+        (false, Err(e)) => bail!("--service-prefix: {e}"),
+    };
     let mut emulator = Emulator::new(config).context("starting the emulator")?;
     let ready = emulator.endpoints();
     for (key, what) in [("lms_pty", "LMS200"), ("arcos_pty", "P3-DX")] {
@@ -130,8 +155,14 @@ pub fn run(args: Args) -> Result<()> {
         stop_on_collision: args.stop_on_collision,
     };
     let mut stdout = std::io::stdout().lock();
-    let summary = runner::run(&mut emulator, options, &MonotonicClock, &control, &stop, &mut stdout)
-        .context("writing the reports")?;
+    let mut observe = |emulator: &Emulator, now_ns: u64| {
+        if let Some(truth) = truth.as_mut() {
+            truth.observe(emulator, now_ns);
+        }
+    };
+    let summary =
+        runner::run_observed(&mut emulator, options, &MonotonicClock, &control, &stop, &mut stdout, &mut observe)
+            .context("writing the reports")?;
     let s = &summary.status;
     eprintln!(
         "stopped ({}) after {:.1} s: {:.2} m driven, {} collision(s)",

@@ -6,9 +6,13 @@ pub mod bench_stack;
 pub mod calibrate;
 pub mod demo;
 pub mod emulate;
+pub mod emulate_truth;
 pub mod eval;
 pub mod eval_offline;
 pub mod inspect;
+pub mod mcap;
+pub mod mcap_decode;
+pub mod mcap_import;
 pub mod npy;
 pub mod record;
 pub mod record_live;
@@ -16,6 +20,8 @@ pub mod render;
 pub mod report;
 pub mod teleop;
 pub mod train;
+pub mod view;
+pub mod view_bridge;
 pub mod worlds;
 
 /// Parses `x,y,theta_degrees`.

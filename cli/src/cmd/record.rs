@@ -43,8 +43,13 @@ pub struct Args {
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Output data set (.mmds); written to OUT.partial and renamed when complete.
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required_unless_present = "mcap")]
+    out: Option<PathBuf>,
+    /// With --live: also (or, without --out, only) write an MCAP log of everything the stack
+    /// publishes, as `mmae view` shows it, to open in Foxglove or read back with `mmae mcap
+    /// import`.
+    #[arg(long, requires = "live", value_name = "FILE")]
+    mcap: Option<PathBuf>,
     /// Demonstrator [default: endless for corridors of 50 m or more, short for shorter
     /// corridors, general otherwise].
     #[arg(long, value_enum)]
@@ -70,8 +75,15 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--duration must be a positive number of seconds, got {d}");
     }
     if args.live {
-        return super::record_live::run(&args.out, args.duration, args.service_prefix.as_deref());
+        return super::record_live::run(
+            args.out.as_deref(),
+            args.mcap.as_deref(),
+            args.duration,
+            args.service_prefix.as_deref(),
+        );
     }
+    // Without --live there is no --mcap, so clap has made --out required.
+    let Some(out_path) = args.out.clone() else { bail!("--out is required") };
     let duration = args.duration.unwrap_or(3600.0);
     let world_name = args.world.as_deref().unwrap_or_default();
     if !(args.noise.is_finite() && args.noise >= 0.0) {
@@ -91,10 +103,10 @@ pub fn run(args: Args) -> Result<()> {
         robot: RobotConfig { dynamics: args.dynamics.then(ActuatorDynamics::default), ..Default::default() },
         start: args.start,
     };
-    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+    if let Some(dir) = out_path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let partial = args.out.with_extension("mmds.partial");
+    let partial = out_path.with_extension("mmds.partial");
     let file = std::fs::File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
     let ticks = (duration / mmae_sim::robot::CONTROL_PERIOD_S).round() as u64;
     let bar = crate::progress::bar(ticks, "frames");
@@ -121,8 +133,8 @@ pub fn run(args: Args) -> Result<()> {
     })?;
     std::io::Write::flush(&mut out)?;
     out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-    std::fs::rename(&partial, &args.out)
-        .with_context(|| format!("renaming {} to {}", partial.display(), args.out.display()))?;
+    std::fs::rename(&partial, &out_path)
+        .with_context(|| format!("renaming {} to {}", partial.display(), out_path.display()))?;
     if let Some(path) = &args.trajectory {
         trajectory::write_csv(path, &poses)?;
     }
@@ -133,7 +145,7 @@ pub fn run(args: Args) -> Result<()> {
         summary.distance_m,
         world.name,
         summary.demonstrator.name(),
-        args.out.display()
+        out_path.display()
     );
     println!(
         "commands: linear {:.2}..{:.2} m/s, angular {:.2}..{:.2} rad/s",

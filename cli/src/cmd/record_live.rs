@@ -9,6 +9,9 @@
 //!
 //! Frames go to `OUT.partial` as they come, each record whole; Ctrl-C or SIGTERM ends the
 //! recording after the frame in hand, flushes, syncs and renames the file to `OUT`.
+//!
+//! With `--mcap FILE` every service of the stack also goes into an MCAP log, as `mmae view`
+//! shows it (the same subscriptions and topics), beside the data set or instead of it.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -76,7 +79,12 @@ impl Synchroniser {
     }
 }
 
-pub fn run(out: &Path, duration_s: Option<f64>, service_prefix: Option<&str>) -> Result<()> {
+pub fn run(
+    out: Option<&Path>,
+    mcap: Option<&Path>,
+    duration_s: Option<f64>,
+    service_prefix: Option<&str>,
+) -> Result<()> {
     let services = match service_prefix {
         Some(prefix) => Services::new(prefix).context("the service prefix")?,
         None => Services::production(),
@@ -89,22 +97,34 @@ pub fn run(out: &Path, duration_s: Option<f64>, service_prefix: Option<&str>) ->
     let scans = open_scan(&node, &services).context("opening mmae/scan")?.subscriber()?;
     let commands = open_cmd_vel_executed(&node, &services).context("opening mmae/cmd_vel_executed")?.subscriber()?;
 
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let partial = out.with_extension("mmds.partial");
     let sensor = SensorInfo::lms200(0.0);
     let range_max_m = sensor.range_max_m;
-    let header = Header::new("robot", sensor, format!("live {}", services), None);
-    let mut writer = DatasetWriter::create(&partial, &header)?;
+    let mut writer = match out {
+        Some(out) => {
+            if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            }
+            let partial = out.with_extension("mmds.partial");
+            let header = Header::new("robot", sensor, format!("live {}", services), None);
+            Some((DatasetWriter::create(&partial, &header)?, partial, out))
+        }
+        None => None,
+    };
+    let mut log = mcap.map(|path| McapLog::open(path, &services)).transpose()?;
+    let targets: Vec<String> = writer
+        .iter()
+        .map(|(_, _, out)| out.display().to_string())
+        .chain(mcap.map(|m| m.display().to_string()))
+        .collect();
     eprintln!(
         "recording {} and {} to {}; Ctrl-C stops",
         services.scan().data.as_str(),
         services.cmd_vel_executed().data.as_str(),
-        out.display()
+        targets.join(" and ")
     );
 
     let mut sync = Synchroniser::default();
+    let mut frames = 0u64;
     let started = Instant::now();
     let mut next_report = started;
     while !stop.load(Ordering::Relaxed) && duration_s.is_none_or(|d| started.elapsed().as_secs_f64() < d) {
@@ -113,13 +133,21 @@ pub fn run(out: &Path, duration_s: Option<f64>, service_prefix: Option<&str>) ->
             sync.command(&command);
         }
         while let Some(scan) = scans.receive()? {
-            writer.write_frame(&sync.frame(&scan, range_max_m))?;
+            let frame = sync.frame(&scan, range_max_m);
+            if let Some((writer, _, _)) = writer.as_mut() {
+                writer.write_frame(&frame)?;
+            }
+            frames += 1;
+        }
+        if let Some(log) = log.as_mut() {
+            log.bridge.poll(&mut log.scene)?;
+            log.scene.tick();
         }
         if Instant::now() >= next_report {
             next_report += Duration::from_secs(1);
             eprint!(
                 "\r{} frames, {:.0} s, {} without a command, {} scans lost   ",
-                writer.frames_written(),
+                frames,
                 started.elapsed().as_secs_f64(),
                 sync.frames_without_command,
                 sync.scans_lost
@@ -127,20 +155,44 @@ pub fn run(out: &Path, duration_s: Option<f64>, service_prefix: Option<&str>) ->
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let frames = writer.frames_written();
-    let file = writer.finish()?.into_inner().map_err(|e| e.into_error()).context("flushing the data set")?;
-    file.sync_all().context("syncing the data set")?;
-    std::fs::rename(&partial, out).with_context(|| format!("renaming {} to {}", partial.display(), out.display()))?;
+    if let Some((writer, partial, out)) = writer {
+        let file = writer.finish()?.into_inner().map_err(|e| e.into_error()).context("flushing the data set")?;
+        file.sync_all().context("syncing the data set")?;
+        std::fs::rename(&partial, out)
+            .with_context(|| format!("renaming {} to {}", partial.display(), out.display()))?;
+    }
+    if let Some(log) = log {
+        log.file.finish()?;
+    }
     eprintln!();
     println!(
         "recorded {frames} frames in {:.1} s -> {} ({} without a command, {} invalid beams stored as {range_max_m} m, {} scans lost)",
         started.elapsed().as_secs_f64(),
-        out.display(),
+        targets.join(" and "),
         sync.frames_without_command,
         sync.invalid_beams,
         sync.scans_lost,
     );
     Ok(())
+}
+
+/// The MCAP side of a live recording: the view's subscriptions and scene, into a file.
+struct McapLog {
+    bridge: super::view_bridge::Bridge,
+    scene: crate::viz::live::LiveScene,
+    file: crate::viz::mcap_file::McapFile,
+    // The channels and the file stay connected while the context lives.
+    _context: std::sync::Arc<foxglove::Context>,
+}
+
+impl McapLog {
+    fn open(path: &Path, services: &Services) -> Result<Self> {
+        let context = foxglove::Context::new();
+        let topics = crate::viz::topics::Topics::new(&context)?;
+        let file = crate::viz::mcap_file::McapFile::create(&context, path)?;
+        let scene = crate::viz::live::LiveScene::new(topics, crate::viz::live::TimeBase::now(), Default::default());
+        Ok(Self { bridge: super::view_bridge::Bridge::open(services)?, scene, file, _context: context })
+    }
 }
 
 #[cfg(test)]

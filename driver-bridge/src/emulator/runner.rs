@@ -45,6 +45,20 @@ pub fn run<C: Clock>(
     stop: &AtomicBool,
     out: &mut dyn Write,
 ) -> io::Result<RunSummary> {
+    run_observed(emulator, options, clock, control, stop, out, &mut |_, _| {})
+}
+
+/// [`run`], calling `observe` with the emulator and the clock's time after every step, for
+/// outputs of the caller's own (the ground truth on iceoryx2).
+pub fn run_observed<C: Clock>(
+    emulator: &mut Emulator,
+    options: RunOptions,
+    clock: &C,
+    control: &mpsc::Receiver<String>,
+    stop: &AtomicBool,
+    out: &mut dyn Write,
+    observe: &mut dyn FnMut(&Emulator, u64),
+) -> io::Result<RunSummary> {
     let start_ns = clock.now_ns();
     let elapsed = |now_ns: u64| now_ns.saturating_sub(start_ns) as f64 * 1e-9;
     writeln!(out, "{}", Report::Ready(emulator.endpoints()).to_json_line(start_ns))?;
@@ -75,6 +89,7 @@ pub fn run<C: Clock>(
             break "quit";
         }
         emulator.step(now_s, &mut reports);
+        observe(emulator, now_ns);
         let collided = reports.iter().any(|r| matches!(r, Report::Event(v) if v["event"] == "collision"));
         for report in reports.drain(..) {
             writeln!(out, "{}", report.to_json_line(now_ns))?;

@@ -1,0 +1,226 @@
+//! MCAP logs of simulated runs, on simulated time: a data set's frames (`mmae mcap export`) and
+//! an evaluation trial's steps ([`write_trial`]), on the same topics as the live view, so one
+//! Foxglove layout shows them all.
+//!
+//! Simulated time `t` seconds is logged at `t` nanoseconds after the Unix epoch: the same data
+//! gives the same file, and Foxglove shows the run's own clock.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::Result;
+use foxglove::Context;
+use mmae_sim::grid::Grid;
+use mmae_sim::laser::{ANGLE_INCREMENT_RAD, ANGLE_MIN_RAD, BEAMS};
+
+use super::json;
+use super::mcap_file::McapFile;
+use super::scene::{self, LaserMount, Path as PosePath, Pose2};
+use super::topics::{self, Topics};
+
+/// Poses the true path keeps (a 600 s trial at 10 Hz is 6000 steps, fewer after thinning).
+const PATH_CAPACITY: usize = 10_000;
+
+/// Seconds of simulated time between copies of the laser's mount and the footprint.
+const LATCHED_PERIOD_S: f64 = 1.0;
+
+/// Simulated seconds as log nanoseconds; negative and non-finite times log at 0.
+pub fn sim_ns(time_s: f64) -> u64 {
+    if time_s.is_finite() && time_s > 0.0 { (time_s * 1e9).round().min(u64::MAX as f64) as u64 } else { 0 }
+}
+
+/// An MCAP log of a simulated run, written in time order.
+pub struct SimLog {
+    // The context must outlive the channels and the writer it feeds.
+    topics: Topics,
+    file: McapFile,
+    _context: Arc<Context>,
+    mount: LaserMount,
+    truth_path: PosePath,
+    next_latched_ns: u64,
+    last_ns: u64,
+}
+
+impl SimLog {
+    /// Starts the log at `path` (written through `path.partial`).
+    pub fn create(path: &Path) -> Result<Self> {
+        let context = Context::new();
+        let topics = Topics::new(&context)?;
+        let file = McapFile::create(&context, path)?;
+        Ok(Self {
+            topics,
+            file,
+            _context: context,
+            mount: LaserMount::default(),
+            truth_path: PosePath::new(scene::MAP, PATH_CAPACITY),
+            next_latched_ns: 0,
+            last_ns: 0,
+        })
+    }
+
+    /// Adds a metadata record.
+    pub fn metadata(&self, name: &str, values: BTreeMap<String, String>) -> Result<()> {
+        self.file.metadata(name, values)
+    }
+
+    /// The log time of `time_s`, never before the last one (MCAP readers expect time order).
+    fn at(&mut self, time_s: f64) -> u64 {
+        self.last_ns = self.last_ns.max(sim_ns(time_s));
+        if self.last_ns >= self.next_latched_ns {
+            self.next_latched_ns = self.last_ns + (LATCHED_PERIOD_S * 1e9) as u64;
+            let t = self.last_ns;
+            self.topics.tf.log_with_time(&scene::laser_mount(&self.mount, t), t);
+            self.topics.footprint.log_with_time(&scene::footprint(t), t);
+        }
+        self.last_ns
+    }
+
+    /// The world's map.
+    pub fn map(&mut self, grid: &Grid, time_s: f64) {
+        let t = self.at(time_s);
+        self.topics.map.log_with_time(&scene::map_grid(grid, t), t);
+    }
+
+    /// A scan of `ranges_m` with beam 0 at `angle_min_rad`.
+    pub fn scan(&mut self, time_s: f64, angle_min_rad: f32, angle_increment_rad: f32, ranges_m: &[f32]) {
+        let t = self.at(time_s);
+        self.topics.scan.log_with_time(&scene::laser_scan(angle_min_rad, angle_increment_rad, ranges_m, t), t);
+    }
+
+    /// The command of the step at `time_s`, with `time_s` itself in the message (bit for bit, for
+    /// `mmae mcap import`).
+    pub fn command(&mut self, time_s: f64, linear_mps: f32, angular_rps: f32) {
+        let t = self.at(time_s);
+        topics::log_json(&self.topics.cmd_vel, &json::dataset_command(linear_mps, angular_rps, time_s, t), t);
+    }
+
+    /// The robot's true pose in the map: the base's transform, the pose and the path.
+    pub fn pose(&mut self, time_s: f64, pose: &mmae_sim::Pose) {
+        let t = self.at(time_s);
+        let pose = Pose2::from(*pose);
+        self.topics.tf.log_with_time(&scene::transform(scene::MAP, scene::BASE_LINK, &pose, 0.0, t), t);
+        self.topics.truth_pose.log_with_time(&scene::pose_in_frame(scene::MAP, &pose, t), t);
+        if self.truth_path.push(pose) {
+            self.topics.truth_path.log_with_time(&self.truth_path.message(t), t);
+        }
+    }
+
+    /// Finishes the file; returns its path.
+    pub fn finish(self) -> Result<PathBuf> {
+        self.file.finish()
+    }
+}
+
+/// One control step of a simulated trial.
+// For `mmae eval`'s log of each trial, which its runner feeds step by step.
+#[allow(dead_code)]
+#[derive(Debug, Clone, Copy)]
+pub struct TrialFrame<'a> {
+    /// Simulated time of the step, seconds from the trial's start.
+    pub time_s: f64,
+    /// The robot's true pose in the world.
+    pub pose: mmae_sim::Pose,
+    /// The scan the policy saw at this step, if any (the simulator's 181 beams).
+    pub scan: Option<&'a [f32; BEAMS]>,
+    /// The command the robot was given, m/s.
+    pub linear_mps: f64,
+    /// The command the robot was given, rad/s.
+    pub angular_rps: f64,
+}
+
+/// Writes one trial as an MCAP log at `path`: the world's map, then per step the true pose (and
+/// with it the base's frame and the path), the scan and the command, on the live view's
+/// topics. `metadata` (the model, the start, the outcome, ...) goes into a record named
+/// `mmae.trial`. Returns the path written.
+#[allow(dead_code)]
+pub fn write_trial<'a>(
+    path: &Path,
+    grid: &Grid,
+    metadata: BTreeMap<String, String>,
+    frames: impl IntoIterator<Item = TrialFrame<'a>>,
+) -> Result<PathBuf> {
+    let mut log = SimLog::create(path)?;
+    log.metadata("mmae.trial", metadata)?;
+    log.map(grid, 0.0);
+    for frame in frames {
+        log.pose(frame.time_s, &frame.pose);
+        if let Some(scan) = frame.scan {
+            log.scan(frame.time_s, ANGLE_MIN_RAD as f32, ANGLE_INCREMENT_RAD as f32, scan);
+        }
+        log.command(frame.time_s, frame.linear_mps as f32, frame.angular_rps as f32);
+    }
+    log.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foxglove::Decode;
+    use foxglove::messages::{FrameTransform, Grid as FoxGrid, LaserScan};
+    use mmae_sim::World;
+    use mmae_sim::laser::{Laser, LaserConfig};
+
+    #[test]
+    fn a_trial_log_holds_the_map_and_every_step_pose_scan_and_command() {
+        let world = World::resolve("short").unwrap();
+        let laser = Laser::new(LaserConfig::default());
+        let start = world.start_poses[0];
+        let steps: Vec<(mmae_sim::Pose, [f32; BEAMS])> = (0..25)
+            .map(|i| {
+                let pose = mmae_sim::Pose::new(start.x + 0.03 * i as f64, start.y, start.theta + 0.01 * i as f64);
+                let mut scan = [0.0; BEAMS];
+                laser.scan(&world.grid, &pose, &mut scan);
+                (pose, scan)
+            })
+            .collect();
+        let frames = steps.iter().enumerate().map(|(i, (pose, scan))| TrialFrame {
+            time_s: 0.1 * i as f64,
+            pose: *pose,
+            scan: Some(scan),
+            linear_mps: 0.3,
+            angular_rps: -0.01 * i as f64,
+        });
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trial-3.mcap");
+        let metadata = BTreeMap::from([("model".to_string(), "smae".to_string())]);
+        assert_eq!(write_trial(&path, &world.grid, metadata, frames).unwrap(), path);
+        assert!(!dir.path().join("trial-3.mcap.partial").exists());
+
+        let bytes = std::fs::read(&path).unwrap();
+        let (mut scans, mut commands, mut base, mut maps) = (Vec::new(), Vec::new(), Vec::new(), 0);
+        for message in mcap::MessageStream::new(&bytes).unwrap() {
+            let m = message.unwrap();
+            match m.channel.topic.as_str() {
+                topics::SCAN => scans.push((m.log_time, LaserScan::decode(&m.data[..]).unwrap())),
+                topics::CMD_VEL => commands.push(serde_json::from_slice::<serde_json::Value>(&m.data).unwrap()),
+                topics::TF => {
+                    let tf = FrameTransform::decode(&m.data[..]).unwrap();
+                    if tf.child_frame_id == scene::BASE_LINK {
+                        base.push(tf);
+                    }
+                }
+                topics::MAP => {
+                    let grid = FoxGrid::decode(&m.data[..]).unwrap();
+                    assert_eq!(grid.column_count as usize, world.grid.width());
+                    maps += 1;
+                }
+                _ => {}
+            }
+        }
+        assert_eq!(maps, 1);
+        assert_eq!((scans.len(), commands.len(), base.len()), (25, 25, 25));
+        for (i, ((log_time, scan), (pose, ranges))) in scans.iter().zip(&steps).enumerate() {
+            assert_eq!(*log_time, sim_ns(0.1 * i as f64));
+            let got: Vec<f32> = scan.ranges.iter().map(|&r| r as f32).collect();
+            assert_eq!(&got[..], &ranges[..], "step {i}");
+            let p = base[i].translation.unwrap();
+            assert_eq!((p.x, p.y), (pose.x, pose.y));
+        }
+        assert_eq!(commands[4]["angular_rps"].as_f64().unwrap() as f32, -0.04f32);
+        assert_eq!(commands[4]["stamp_s"].as_f64().unwrap(), 0.1 * 4.0);
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let record = &summary.metadata_indexes[0];
+        assert_eq!(mcap::read::metadata(&bytes, record).unwrap().metadata["model"], "smae");
+    }
+}
