@@ -199,8 +199,101 @@ fn a_foxglove_client_gets_the_scans_and_the_map_of_the_emulated_stack_and_the_ru
         let n = counts.get(topic).copied().unwrap_or(0);
         assert!(n >= at_least, "{topic}: {n} messages in run.mcap, expected at least {at_least}; {counts:?}");
     }
+    scans_land_on_the_walls(&bytes);
     let view_log = std::fs::read_to_string(dir.path().join("logs/view.log")).unwrap();
     assert!(view_log.contains("mmae/scan: publisher connected"), "{view_log}");
+}
+
+/// x, y, yaw.
+type Pose2 = (f64, f64, f64);
+
+fn compose(a: Pose2, b: Pose2) -> Pose2 {
+    let (s, c) = a.2.sin_cos();
+    (a.0 + c * b.0 - s * b.1, a.1 + s * b.0 + c * b.1, a.2 + b.2)
+}
+
+fn nanos(t: Option<foxglove::messages::Timestamp>) -> u64 {
+    t.map_or(0, |t| t.total_nanos())
+}
+
+/// The transform `parent`→`child` at `t`, interpolated between the two around it.
+fn lookup(tfs: &HashMap<(String, String), Vec<(u64, Pose2)>>, parent: &str, child: &str, t: u64) -> Option<Pose2> {
+    let v = tfs.get(&(parent.to_string(), child.to_string()))?;
+    let i = v.iter().position(|(ti, _)| *ti >= t)?;
+    let (t1, p1) = v[i];
+    let (t0, p0) = *v.get(i.checked_sub(1)?)?;
+    let f = if t1 > t0 { (t - t0) as f64 / (t1 - t0) as f64 } else { 0.0 };
+    let turn = (p1.2 - p0.2 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    Some((p0.0 + f * (p1.0 - p0.0), p0.1 + f * (p1.1 - p0.1), p0.2 + f * turn))
+}
+
+/// Every beam of every scan, carried through the logged transforms (map→odom→base_link→laser)
+/// at the scan's time, ends at a wall of the logged map: the frames are right and in time.
+fn scans_land_on_the_walls(bytes: &[u8]) {
+    let mut map = None;
+    let mut tfs: HashMap<(String, String), Vec<(u64, Pose2)>> = HashMap::new();
+    let mut scans = Vec::new();
+    for message in mcap::MessageStream::new(bytes).unwrap() {
+        let m = message.unwrap();
+        match m.channel.topic.as_str() {
+            "/map" => map = Some(Grid::decode(&m.data[..]).unwrap()),
+            "/scan" => scans.push(LaserScan::decode(&m.data[..]).unwrap()),
+            "/tf" => {
+                let tf = foxglove::messages::FrameTransform::decode(&m.data[..]).unwrap();
+                let (p, q) = (tf.translation.unwrap(), tf.rotation.unwrap());
+                let yaw = 2.0 * q.z.atan2(q.w);
+                tfs.entry((tf.parent_frame_id, tf.child_frame_id))
+                    .or_default()
+                    .push((nanos(tf.timestamp), (p.x, p.y, yaw)));
+            }
+            _ => {}
+        }
+    }
+    for v in tfs.values_mut() {
+        v.sort_by_key(|(t, _)| *t);
+    }
+    let map = map.unwrap();
+    let origin = map.pose.unwrap().position.unwrap();
+    let cell = map.cell_size.unwrap().x;
+    let columns = map.column_count as i64;
+    let rows = map.data.len() as i64 / columns;
+    let occupied = |x: f64, y: f64| {
+        let (i, j) = (((x - origin.x) / cell).floor() as i64, ((y - origin.y) / cell).floor() as i64);
+        !(0..columns).contains(&i) || !(0..rows).contains(&j) || map.data[(j * columns + i) as usize] as i8 == 100
+    };
+    let near_wall = |x: f64, y: f64| {
+        let reach = (0.06 / cell).ceil() as i64;
+        (-reach..=reach).any(|di| (-reach..=reach).any(|dj| occupied(x + di as f64 * cell, y + dj as f64 * cell)))
+    };
+    let mount = tfs[&("base_link".to_string(), "laser".to_string())][0].1;
+    let (mut beams, mut on_walls, mut placed) = (0usize, 0usize, 0usize);
+    for scan in &scans {
+        let t = nanos(scan.timestamp);
+        let (Some(map_odom), Some(odom_base)) = (lookup(&tfs, "map", "odom", t), lookup(&tfs, "odom", "base_link", t))
+        else {
+            continue;
+        };
+        placed += 1;
+        let laser = compose(compose(map_odom, odom_base), mount);
+        let increment = (scan.end_angle - scan.start_angle) / (scan.ranges.len() - 1) as f64;
+        for (k, &r) in scan.ranges.iter().enumerate() {
+            if r.is_finite() {
+                let end = compose(
+                    laser,
+                    (
+                        r * (scan.start_angle + k as f64 * increment).cos(),
+                        r * (scan.start_angle + k as f64 * increment).sin(),
+                        0.0,
+                    ),
+                );
+                beams += 1;
+                on_walls += near_wall(end.0, end.1) as usize;
+            }
+        }
+    }
+    assert!(placed > 80, "only {placed} of {} scans could be placed in the map", scans.len());
+    let share = on_walls as f64 / beams as f64;
+    assert!(share > 0.99, "{on_walls} of {beams} beams end within 6 cm of a wall ({:.1}%)", share * 100.0);
 }
 
 #[test]

@@ -39,6 +39,9 @@ impl TimeBase {
     }
 }
 
+/// Ground-truth poses kept to place `odom` in the map at an odometry message's own time.
+const TRUTH_HISTORY: usize = 64;
+
 /// The map being drawn and where it came from.
 struct Map {
     spec: String,
@@ -61,7 +64,10 @@ pub struct LiveScene {
     mount: LaserMount,
     odom_path: Path,
     truth_path: Path,
-    odom: Option<Pose2>,
+    /// The newest odometry pose not yet placed in the map, with its stamp.
+    unplaced_odom: Option<(u64, Pose2)>,
+    /// Recent true poses by stamp, oldest first.
+    truth: std::collections::VecDeque<(u64, Pose2)>,
     map: Option<Map>,
     /// A world the ground truth named that could not be loaded (said once).
     unloadable_world: Option<String>,
@@ -78,7 +84,8 @@ impl LiveScene {
             mount,
             odom_path: Path::new(scene::ODOM, PATH_CAPACITY),
             truth_path: Path::new(scene::MAP, PATH_CAPACITY),
-            odom: None,
+            unplaced_odom: None,
+            truth: Default::default(),
             map: None,
             unloadable_world: None,
             nodes: HashMap::new(),
@@ -118,7 +125,8 @@ impl LiveScene {
         if odom.flags & odom_flags::POSE_RESET != 0 {
             self.odom_path.clear();
         }
-        self.odom = Some(pose);
+        self.unplaced_odom = Some((odom.stamp_ns, pose));
+        self.place_odom();
         self.topics.tf.log_with_time(&scene::transform(scene::ODOM, scene::BASE_LINK, &pose, 0.0, t), t);
         self.topics.odom_pose.log_with_time(&scene::pose_in_frame(scene::ODOM, &pose, t), t);
         if self.odom_path.push(pose) {
@@ -133,15 +141,42 @@ impl LiveScene {
         let t = self.time.unix_ns(truth.stamp_ns);
         let pose = Pose2::new(truth.x_m, truth.y_m, truth.theta_rad);
         self.load_world(truth.world_spec());
-        if let Some(odom) = self.odom {
-            let map_to_odom = pose.compose(&odom.inverse());
-            self.topics.tf.log_with_time(&scene::transform(scene::MAP, scene::ODOM, &map_to_odom, 0.0, t), t);
+        if self.truth.back().is_some_and(|(stamp, _)| *stamp > truth.stamp_ns) {
+            self.truth.clear(); // the emulator restarted
         }
+        if self.truth.len() == TRUTH_HISTORY {
+            self.truth.pop_front();
+        }
+        self.truth.push_back((truth.stamp_ns, pose));
+        self.place_odom();
         self.topics.truth_pose.log_with_time(&scene::pose_in_frame(scene::MAP, &pose, t), t);
         if self.truth_path.push(pose) {
             self.topics.truth_path.log_with_time(&self.truth_path.message(t), t);
         }
         topics::log_json(&self.topics.truth, &json::ground_truth(truth, t), t);
+    }
+
+    /// `map`→`odom` at the newest odometry message's time, once the true poses on both sides
+    /// of it are in: the true pose then, interpolated, less the odometry's. Both come at 10-20 Hz
+    /// from different processes; pairing each with the other's newest instead would tilt the
+    /// scan off the walls by the turn between them.
+    fn place_odom(&mut self) {
+        let Some((stamp, odom)) = self.unplaced_odom else { return };
+        let Some(i) = self.truth.iter().position(|(t, _)| *t >= stamp) else { return };
+        let (t1, p1) = self.truth[i];
+        let truth = match i.checked_sub(1).map(|j| self.truth[j]) {
+            Some((t0, p0)) if t1 > t0 => {
+                let f = (stamp - t0) as f64 / (t1 - t0) as f64;
+                let turn = mmae_sim::geometry::wrap_angle(p1.theta - p0.theta);
+                Pose2::new(p0.x + f * (p1.x - p0.x), p0.y + f * (p1.y - p0.y), p0.theta + f * turn)
+            }
+            // Older than every true pose kept: the nearest will do.
+            _ => p1,
+        };
+        self.unplaced_odom = None;
+        let t = self.time.unix_ns(stamp);
+        let map_to_odom = truth.compose(&odom.inverse());
+        self.topics.tf.log_with_time(&scene::transform(scene::MAP, scene::ODOM, &map_to_odom, 0.0, t), t);
     }
 
     fn load_world(&mut self, spec: &str) {
