@@ -56,7 +56,7 @@ enum Command {
     },
     /// Drive the robot from the keyboard, publishing velocity commands as the controller does.
     Teleop(cmd::teleop::Args),
-    /// Show the running stack in Foxglove: every mmae service on a Foxglove WebSocket server.
+    // The summary and the long help are the doc of `cmd::view::Args`.
     View(cmd::view::Args),
     /// Convert data sets to MCAP logs for Foxglove, and MCAP recordings to data sets.
     Mcap(cmd::mcap::Args),

@@ -172,7 +172,7 @@ fn a_foxglove_client_gets_the_scans_and_the_map_of_the_emulated_stack_and_the_ru
     let map = map.expect("the emulator's world as a grid");
     assert_eq!(map.frame_id, "map");
     assert!(map.column_count > 100 && map.data.len() % map.column_count as usize == 0);
-    assert!(map.data.iter().any(|&c| c as i8 == 100) && map.data.iter().any(|&c| c == 0));
+    assert!(map.data.iter().any(|&c| c as i8 == 100) && map.data.contains(&0));
     drop(client);
 
     let output = demo.wait_with_output().unwrap();

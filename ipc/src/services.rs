@@ -126,16 +126,7 @@ impl Qos {
     /// Ground truth: as odometry, history 1 (a viewer that starts late gets the pose and the
     /// world at once); buffer 8, 0.4 s at the emulator's 20 Hz; 2 publishers (emulator, and a
     /// replay tool).
-    pub const GROUND_TRUTH: Qos = Qos {
-        history_size: 1,
-        subscriber_max_buffer_size: 8,
-        subscriber_max_borrowed_samples: 2,
-        publisher_max_loaned_samples: 2,
-        max_publishers: 2,
-        max_subscribers: 8,
-        max_nodes: 16,
-        enable_safe_overflow: true,
-    };
+    pub const GROUND_TRUTH: Qos = Qos::ODOM;
 
     /// Notifiers of the paired event service: one per publisher.
     pub const fn event_max_notifiers(&self) -> usize {

@@ -42,7 +42,8 @@ impl ModeArg {
 /// its own talking over iceoryx2 and the emulated serial lines, as on the robot. Shows the
 /// time, pose, command and its flags while the robot drives; after the duration or at a
 /// collision it stops everything, prints the time to collision and writes the trajectory on
-/// the map as a PNG, with each process's log, into the output folder.
+/// the map as a PNG, with each process's log and the whole run as an MCAP log for Foxglove
+/// (run.mcap, recorded by `mmae view`, which --view also serves live), into the output folder.
 ///
 /// The daemons run the same code as the installed mmae-laser-driver, mmae-controller and
 /// mmae-motor-bridge binaries (started from this executable, so `cargo run --bin mmae` is

@@ -21,9 +21,11 @@ use crate::viz::mcap_file::McapFile;
 use crate::viz::scene::LaserMount;
 use crate::viz::topics::Topics;
 
+/// Show the running stack in Foxglove: every mmae service on a Foxglove WebSocket server.
+///
 /// Serves every mmae service of a running stack (robot, emulator or simulator bridge) to
 /// Foxglove over its WebSocket protocol: in Foxglove, "Open connection", "Foxglove WebSocket",
-/// ws://127.0.0.1:8765 (the address of --listen), and open the layout
+/// ws://127.0.0.1:8765 (the address of --listen), and import the layout
 /// foxglove/mmae-stack.json of the repository.
 ///
 /// Topics: /scan (LaserScan in frame laser, on base_link as --laser-mount says), /tf

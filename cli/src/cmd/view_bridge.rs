@@ -69,6 +69,19 @@ impl<T: Message> Watched<T> {
         let before = std::mem::replace(&mut self.publishers, now);
         (before != now).then_some(before)
     }
+}
+
+/// A watched service, whatever its message.
+trait Seen {
+    fn name(&self) -> &str;
+    /// The service's row on /services.
+    fn row(&self) -> serde_json::Value;
+}
+
+impl<T: Message> Seen for Watched<T> {
+    fn name(&self) -> &str {
+        Watched::name(self)
+    }
 
     fn row(&self) -> serde_json::Value {
         json!({"service": self.name(), "publishers": self.publishers, "messages": self.messages,
@@ -113,18 +126,13 @@ impl Bridge {
         })
     }
 
+    fn all(&self) -> [&dyn Seen; 6] {
+        [&self.scan, &self.cmd_vel, &self.cmd_vel_executed, &self.odom, &self.status, &self.truth]
+    }
+
     /// The names of the services subscribed to.
     pub fn service_names(&self) -> Vec<String> {
-        [
-            self.scan.name(),
-            self.cmd_vel.name(),
-            self.cmd_vel_executed.name(),
-            self.odom.name(),
-            self.status.name(),
-            self.truth.name(),
-        ]
-        .map(String::from)
-        .to_vec()
+        self.all().map(|w| w.name().to_string()).to_vec()
     }
 
     /// Feeds every waiting message into `scene`; returns how many there were. Odometry and
@@ -166,14 +174,7 @@ impl Bridge {
         }
         check!(scan, cmd_vel, cmd_vel_executed, odom, status, truth);
         self.find_unknown(scene);
-        let mut rows = vec![
-            self.scan.row(),
-            self.cmd_vel.row(),
-            self.cmd_vel_executed.row(),
-            self.odom.row(),
-            self.status.row(),
-            self.truth.row(),
-        ];
+        let mut rows: Vec<_> = self.all().map(|w| w.row()).to_vec();
         for name in self.unknown.keys() {
             rows.push(json!({"service": name, "publishers": null, "messages": 0, "rate_hz": 0.0, "shown": false}));
         }

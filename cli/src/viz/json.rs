@@ -267,7 +267,7 @@ mod tests {
 
     #[test]
     fn dataset_commands_keep_the_exact_numbers() {
-        let (v, w, t) = (0.1f32, -0.30000001f32, 12.300000000000011f64);
+        let (v, w, t) = (0.1f32, f32::from_bits(0xbe99_999a), 12.300000000000011f64);
         let m = dataset_command(v, w, t, 0);
         conforms(&m, VELOCITY_COMMAND);
         let back: Value = serde_json::from_str(&serde_json::to_string(&m).unwrap()).unwrap();
