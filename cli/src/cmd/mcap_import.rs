@@ -17,6 +17,9 @@ use super::mcap_decode::{self, ForeignScan, ForeignTwist};
 use super::record_live::{MAX_COMMAND_AGE_S, Synchroniser};
 use crate::viz::mcap_file::DATASET_METADATA;
 
+/// The 8 bytes an MCAP file starts (and ends) with.
+const MCAP_MAGIC: [u8; 8] = *b"\x89MCAP0\r\n";
+
 /// The topics to read; `None`: guess by schema.
 #[derive(Debug, Clone, Default)]
 pub struct Topics {
@@ -98,6 +101,15 @@ impl ChannelInfo {
 pub fn import(path: &Path, out: &Path, topics: &Topics, world: Option<&str>) -> Result<ImportSummary> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let what = || format!("{}", path.display());
+    if !bytes.starts_with(&MCAP_MAGIC) {
+        let start = &bytes[..bytes.len().min(8)];
+        let hint = if start.starts_with(&mmae_sim::dataset::MAGIC[..6]) {
+            " (it is an mmae data set; `mmae mcap export` writes one as MCAP)"
+        } else {
+            ""
+        };
+        bail!("{} is not an MCAP file: it starts with \"{}\"{hint}", path.display(), start.escape_ascii());
+    }
     let channels = channels(&bytes).with_context(what)?;
     let (scan, scan_format) = choose(&channels, topics.scan.as_deref(), "LaserScan", &["/scan"], |c| {
         mcap_decode::scan_format(&c.schema, &c.encoding)

@@ -74,6 +74,9 @@ pub fn run(args: Args) -> Result<()> {
     {
         bail!("--duration must be a positive number of seconds, got {d}");
     }
+    if args.mcap.is_some() && !args.live {
+        bail!("--mcap records a running stack and goes with --live; `mmae mcap export` writes a data set as MCAP");
+    }
     if args.live {
         return super::record_live::run(
             args.out.as_deref(),
@@ -82,7 +85,6 @@ pub fn run(args: Args) -> Result<()> {
             args.service_prefix.as_deref(),
         );
     }
-    // Without --live there is no --mcap, so clap has made --out required.
     let Some(out_path) = args.out.clone() else { bail!("--out is required") };
     let duration = args.duration.unwrap_or(3600.0);
     let world_name = args.world.as_deref().unwrap_or_default();

@@ -13,8 +13,8 @@ use super::scene::{self, LaserMount, Path, Pose2};
 use super::topics::{self, Topics};
 use super::{json, unix_now_ns};
 
-/// Poses a path keeps: at 5 cm a step, 500 m of driving.
-const PATH_CAPACITY: usize = 10_000;
+/// Poses a path keeps: at 5 cm a step, the last 50 m of driving (a message of about 60 kB).
+const PATH_CAPACITY: usize = 1_000;
 
 /// Seconds between two copies of what does not change (the laser's mount, the footprint), so a
 /// client that joins late or a log scrubbed to any time has them.
@@ -129,8 +129,9 @@ impl LiveScene {
         self.place_odom();
         self.topics.tf.log_with_time(&scene::transform(scene::ODOM, scene::BASE_LINK, &pose, 0.0, t), t);
         self.topics.odom_pose.log_with_time(&scene::pose_in_frame(scene::ODOM, &pose, t), t);
-        if self.odom_path.push(pose) {
-            self.topics.odom_path.log_with_time(&self.odom_path.message(t), t);
+        self.odom_path.push(pose);
+        if let Some(path) = self.odom_path.due(t) {
+            self.topics.odom_path.log_with_time(&path, t);
         }
         topics::log_json(&self.topics.odom, &json::odometry(odom, t), t);
     }
@@ -150,8 +151,9 @@ impl LiveScene {
         self.truth.push_back((truth.stamp_ns, pose));
         self.place_odom();
         self.topics.truth_pose.log_with_time(&scene::pose_in_frame(scene::MAP, &pose, t), t);
-        if self.truth_path.push(pose) {
-            self.topics.truth_path.log_with_time(&self.truth_path.message(t), t);
+        self.truth_path.push(pose);
+        if let Some(path) = self.truth_path.due(t) {
+            self.topics.truth_path.log_with_time(&path, t);
         }
         topics::log_json(&self.topics.truth, &json::ground_truth(truth, t), t);
     }

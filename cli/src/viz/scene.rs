@@ -202,15 +202,20 @@ pub fn map_grid(grid: &OccupancyGrid, unix_ns: u64) -> Grid {
 }
 
 /// A path of poses, kept short: a new pose is added once the robot moved or turned enough,
-/// and the oldest go when the path is full.
+/// the oldest go when the path is full, and the whole path is sent at most once a second (it
+/// grows to [`Path::new`]'s capacity; the pose topics carry every step).
 #[derive(Debug, Clone)]
 pub struct Path {
     frame: &'static str,
     poses: std::collections::VecDeque<Pose2>,
     capacity: usize,
+    changed: bool,
+    next_send_ns: u64,
 }
 
 impl Path {
+    /// Nanoseconds between two messages of the path.
+    pub const PERIOD_NS: u64 = 1_000_000_000;
     /// Poses closer than this to the last one kept are skipped, metres.
     pub const MIN_STEP_M: f64 = 0.05;
     /// Turns smaller than this since the last pose kept are skipped, radians.
@@ -218,7 +223,7 @@ impl Path {
 
     /// An empty path in `frame` keeping at most `capacity` poses.
     pub fn new(frame: &'static str, capacity: usize) -> Self {
-        Self { frame, poses: Default::default(), capacity: capacity.max(2) }
+        Self { frame, poses: Default::default(), capacity: capacity.max(2), changed: false, next_send_ns: 0 }
     }
 
     /// Adds `p` if it is far enough from the last pose; returns whether it did.
@@ -234,12 +239,24 @@ impl Path {
             self.poses.pop_front();
         }
         self.poses.push_back(p);
+        self.changed = true;
         true
     }
 
     /// Forgets every pose (the odometry was reset).
     pub fn clear(&mut self) {
         self.poses.clear();
+        self.changed = true;
+    }
+
+    /// The path as a message at `unix_ns`, if it changed and the last was sent a period ago.
+    pub fn due(&mut self, unix_ns: u64) -> Option<PosesInFrame> {
+        if !self.changed || unix_ns < self.next_send_ns {
+            return None;
+        }
+        self.changed = false;
+        self.next_send_ns = unix_ns.saturating_add(Self::PERIOD_NS);
+        Some(self.message(unix_ns))
     }
 
     /// The path as a message.
@@ -320,8 +337,12 @@ mod tests {
         assert!(path.push(Pose2::new(0.0, 0.0, 0.5)), "a turn on the spot is kept");
         assert!(path.push(Pose2::new(0.1, 0.0, 0.5)));
         assert!(path.push(Pose2::new(0.2, 0.0, 0.5)));
-        let msg = path.message(0);
+        let msg = path.due(0).expect("changed");
         assert_eq!(msg.poses.len(), 3);
+        assert!(path.due(1).is_none(), "unchanged");
+        assert!(path.push(Pose2::new(0.3, 0.0, 0.5)));
+        assert!(path.due(Path::PERIOD_NS - 1).is_none(), "too soon");
+        assert_eq!(path.due(Path::PERIOD_NS).unwrap().poses.len(), 3);
         assert_eq!(msg.poses[0].position.unwrap().x, 0.0);
         assert_eq!(msg.poses[2].position.unwrap().x, 0.2);
     }

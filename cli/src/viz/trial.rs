@@ -19,8 +19,9 @@ use super::mcap_file::McapFile;
 use super::scene::{self, LaserMount, Path as PosePath, Pose2};
 use super::topics::{self, Topics};
 
-/// Poses the true path keeps (a 600 s trial at 10 Hz is 6000 steps, fewer after thinning).
-const PATH_CAPACITY: usize = 10_000;
+/// Poses the true path keeps: the last 50 m at 5 cm a step (a message of about 60 kB a second;
+/// the pose topic has every step).
+const PATH_CAPACITY: usize = 1_000;
 
 /// Seconds of simulated time between copies of the laser's mount and the footprint.
 const LATCHED_PERIOD_S: f64 = 1.0;
@@ -101,8 +102,9 @@ impl SimLog {
         let pose = Pose2::from(*pose);
         self.topics.tf.log_with_time(&scene::transform(scene::MAP, scene::BASE_LINK, &pose, 0.0, t), t);
         self.topics.truth_pose.log_with_time(&scene::pose_in_frame(scene::MAP, &pose, t), t);
-        if self.truth_path.push(pose) {
-            self.topics.truth_path.log_with_time(&self.truth_path.message(t), t);
+        self.truth_path.push(pose);
+        if let Some(path) = self.truth_path.due(t) {
+            self.topics.truth_path.log_with_time(&path, t);
         }
     }
 
