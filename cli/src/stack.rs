@@ -234,6 +234,7 @@ pub fn launch(options: &StackOptions, logs: &Path) -> Result<RunningStack> {
     emulate.extend(["--lms-pty".into(), lms.clone().into(), "--arcos-pty".into(), p3dx.clone().into()]);
     emulate.extend(["--noise".into(), options.noise.to_string().into()]);
     emulate.extend(["--lms-output".into(), options.lms_output.timing().name().into()]);
+    emulate.extend(["--service-prefix".into(), options.prefix.clone().into()]);
     if let Some(start) = options.start {
         emulate.extend(["--start".into(), format!("{},{},{}", start.x, start.y, start.theta.to_degrees()).into()]);
     }

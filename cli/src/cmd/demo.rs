@@ -42,7 +42,8 @@ impl ModeArg {
 /// its own talking over iceoryx2 and the emulated serial lines, as on the robot. Shows the
 /// time, pose, command and its flags while the robot drives; after the duration or at a
 /// collision it stops everything, prints the time to collision and writes the trajectory on
-/// the map as a PNG, with each process's log, into the output folder.
+/// the map as a PNG, with each process's log and the whole run as an MCAP log for Foxglove
+/// (run.mcap, recorded by `mmae view`, which --view also serves live), into the output folder.
 ///
 /// The daemons run the same code as the installed mmae-laser-driver, mmae-controller and
 /// mmae-motor-bridge binaries (started from this executable, so `cargo run --bin mmae` is
@@ -69,7 +70,8 @@ pub struct Args {
     /// Start pose as x,y,theta_degrees [default: the world's first starting pose].
     #[arg(long, value_parser = super::parse_pose, allow_hyphen_values = true)]
     start: Option<mmae_sim::Pose>,
-    /// Output folder for the trajectory PNG, its CSV and the processes' logs.
+    /// Output folder for the trajectory PNG, its CSV, the processes' logs and run.mcap (the
+    /// whole run as an MCAP log for Foxglove).
     #[arg(long, default_value = "demo-out")]
     out: PathBuf,
     /// The LMS200's line rate: 38400 (RS-232, 9.4-10.3 scans/s) or 500000 (RS-422, 75 scans/s).
@@ -79,6 +81,12 @@ pub struct Args {
     /// as soon as it is free.
     #[arg(long, value_enum, default_value = "next-sweep")]
     lms_output: LmsOutput,
+    /// Also show the run live in Foxglove: `mmae view` serves it on --listen.
+    #[arg(long)]
+    view: bool,
+    /// With --view: the address `mmae view` listens on.
+    #[arg(long, default_value = "127.0.0.1:8765", requires = "view")]
+    listen: std::net::SocketAddr,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -102,6 +110,12 @@ pub fn run(args: Args) -> Result<()> {
         signal_hook::flag::register(signal, Arc::clone(&interrupted)).context("installing the signal handler")?;
     }
 
+    // The viewer records run.mcap (and serves the run with --view) from before the stack starts.
+    let mcap = args.out.join("run.mcap");
+    let mut viewer = super::view::start_for_demo(&prefix, &mcap, args.view.then_some(args.listen), &logs)?;
+    if args.view {
+        eprintln!("demo: Foxglove: Open connection, Foxglove WebSocket, ws://{}", args.listen);
+    }
     let options = StackOptions {
         world: args.world.clone(),
         start: args.start,
@@ -132,6 +146,7 @@ pub fn run(args: Args) -> Result<()> {
     let outcome = drive(&args, &stack.reports, &commands, &mut stack.daemons, &interrupted);
     // The controller first, then the bridge (it stops the motors), then the rest.
     stack.stop();
+    viewer.stop(Duration::from_secs(5));
     let outcome = outcome?;
 
     let csv = args.out.join("trajectory.csv");
@@ -162,6 +177,9 @@ pub fn run(args: Args) -> Result<()> {
         outcome.frames_missing
     );
     println!("trajectory: {} ({})", png.display(), csv.display());
+    if mcap.exists() {
+        println!("log for Foxglove: {}", mcap.display());
+    }
     if let Some(reason) = outcome.aborted {
         bail!("{reason}");
     }
