@@ -16,6 +16,10 @@
 //!   accelerations in force, decelerating to land on the goal; VEL and VEL2 end a MOVE, RVEL
 //!   and VEL2 a HEAD or DHEAD, as in ARCOS. The heading and distance they use are the
 //!   firmware's own (integrated from what it drove). Other commands are ignored and counted.
+//! - The simulators' extensions ([`sim`]): SIM_LRF_ENABLE, SIM_LRF_SET_FOV_START/END,
+//!   SIM_LRF_SET_RES (and SRISim's 35-38), SIM_SET_POSE and SIM_STAT are kept for the caller,
+//!   who casts the laser, moves the robot and sends the packets ([`sim_laser`],
+//!   [`take_sim_pose`], [`take_sim_stat_due`]).
 //! - HOSTBAUD switches the host line (the serial one; the caller paces its bytes at
 //!   [`host_baud`](P3dxEmulator::host_baud)) for everything sent after it; the line goes back
 //!   to 9600 baud when the session closes.
@@ -27,12 +31,17 @@
 //! - A session stays open when the client goes away (a pulled serial cable) unless
 //!   [`EmulatorLimits::close_after_silence_s`] is set; only CLOSE ends it otherwise.
 //! - Bytes before a header and packets with bad checksums are skipped and counted.
+//!
+//! [`sim_laser`]: P3dxEmulator::sim_laser
+//! [`take_sim_pose`]: P3dxEmulator::take_sim_pose
+//! [`take_sim_stat_due`]: P3dxEmulator::take_sim_stat_due
 
-use super::command::{Command, CommandError, id};
+use super::command::{Argument, Command, CommandError, id};
 use super::config_packet::ConfigPacket;
 use super::model::{ConversionFactors, RobotModel};
 use super::odometry::normalize_angle;
 use super::packet::{self, FrameError, Packet, PacketParser};
+use super::sim;
 use super::sip::{SipIo, StandardSip};
 
 /// The robot name the emulator reports in its SYNC2 reply and CONFIGpac; clients (the motor
@@ -166,6 +175,33 @@ pub struct EmulatorStats {
     pub sips: u64,
 }
 
+/// What a client asked of the simulator extensions ([`sim`](super::sim)): the laser's sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SimLaserRequest {
+    /// 0 off, 1 on (0x60 packets), 2 on with extended packets (0x61).
+    pub mode: i32,
+    /// First angle, degrees from the centre.
+    pub fov_start_deg: i32,
+    /// Last angle, degrees from the centre.
+    pub fov_end_deg: i32,
+    /// Degrees between readings.
+    pub res_deg: i32,
+}
+
+impl Default for SimLaserRequest {
+    fn default() -> Self {
+        Self { mode: 0, fov_start_deg: -90, fov_end_deg: 90, res_deg: 1 }
+    }
+}
+
+impl SimLaserRequest {
+    /// The angles of the readings, degrees from the centre, first to last.
+    pub fn angles_deg(&self) -> impl Iterator<Item = i32> + '_ {
+        let step = self.res_deg.max(1);
+        (self.fov_start_deg..=self.fov_end_deg).step_by(step as usize)
+    }
+}
+
 /// The host serial rate after power-on and after a session closes.
 pub const DEFAULT_HOST_BAUD: u32 = 9600;
 
@@ -207,6 +243,11 @@ struct Controller {
     odo_distance_m: f64,
     odo_heading_rad: f64,
     host_baud: u32,
+    sim_laser: SimLaserRequest,
+    /// SIM_STAT: 0 none, 1 one packet, 2 one every SIP cycle.
+    sim_stat: i32,
+    /// A SIM_SET_POSE not applied yet: x, y mm, theta degrees.
+    sim_pose: Option<(i32, i32, i32)>,
     last_packet_s: Option<f64>,
     in_watchdog: bool,
     next_sip_s: f64,
@@ -250,6 +291,9 @@ impl P3dxEmulator {
                 odo_distance_m: 0.0,
                 odo_heading_rad: 0.0,
                 host_baud: DEFAULT_HOST_BAUD,
+                sim_laser: SimLaserRequest::default(),
+                sim_stat: 0,
+                sim_pose: None,
                 last_packet_s: None,
                 in_watchdog: false,
                 next_sip_s: 0.0,
@@ -298,6 +342,25 @@ impl P3dxEmulator {
     /// The host serial rate the controller talks at now (9600 until a HOSTBAUD).
     pub fn host_baud(&self) -> u32 {
         self.ctl.host_baud
+    }
+
+    /// The laser sweep a client asked for with the simulator commands (mode 0: none).
+    pub fn sim_laser(&self) -> SimLaserRequest {
+        self.ctl.sim_laser
+    }
+
+    /// Whether a SIMSTAT packet is due with this SIP cycle (SIM_STAT 1: once, 2: every cycle).
+    pub fn take_sim_stat_due(&mut self) -> bool {
+        let due = self.ctl.sim_stat > 0;
+        if self.ctl.sim_stat == 1 {
+            self.ctl.sim_stat = 0;
+        }
+        due
+    }
+
+    /// The pose of a SIM_SET_POSE received since the last call: x, y mm, theta degrees.
+    pub fn take_sim_pose(&mut self) -> Option<(i32, i32, i32)> {
+        self.ctl.sim_pose.take()
     }
 
     /// Whether a MOVE or a HEAD/DHEAD is still under way.
@@ -409,6 +472,23 @@ fn ramp(current: f64, target: f64, accel: f64, decel: f64) -> f64 {
 }
 
 impl Controller {
+    /// The simulator commands with an int argument; anything else is ignored and counted.
+    fn handle_other(&mut self, command: u8, arg: Argument<'_>) {
+        let Argument::Int(v) = arg else {
+            self.stats.ignored_commands += 1;
+            return;
+        };
+        let l = &mut self.sim_laser;
+        match command {
+            sim::id::SIM_LRF_ENABLE | sim::id::SRISIM_LRF_ENABLE => l.mode = v.clamp(0, 2),
+            sim::id::SIM_LRF_SET_FOV_START | sim::id::SRISIM_LRF_SET_FOV_START => l.fov_start_deg = v,
+            sim::id::SIM_LRF_SET_FOV_END | sim::id::SRISIM_LRF_SET_FOV_END => l.fov_end_deg = v,
+            sim::id::SIM_LRF_SET_RES | sim::id::SRISIM_LRF_SET_RES if v > 0 => l.res_deg = v,
+            sim::id::SIM_STAT => self.sim_stat = v.clamp(0, 2),
+            _ => self.stats.ignored_commands += 1,
+        }
+    }
+
     fn timers(&mut self, now_s: f64) {
         if self.session != SessionState::Open {
             return;
@@ -516,11 +596,21 @@ impl Controller {
         self.odo_distance_m = 0.0;
         self.odo_heading_rad = 0.0;
         self.end_position_commands();
+        self.sim_laser = SimLaserRequest::default();
+        self.sim_stat = 0;
         self.next_sip_s = now_s;
         self.stats.opens += 1;
     }
 
     fn handle_open(&mut self, packet: Packet<'_>, _now_s: f64, out: &mut Vec<u8>) {
+        // SIM_SET_POSE carries 4-byte ints, not the usual argument.
+        if packet.id == sim::id::SIM_SET_POSE {
+            match sim::decode_set_pose(packet) {
+                Ok(pose) => self.sim_pose = Some(pose),
+                Err(_) => self.stats.bad_arguments += 1,
+            }
+            return;
+        }
         let command = match Command::decode(packet) {
             Ok(c) => c,
             Err(CommandError::Truncated { .. } | CommandError::ExpectedInt { .. }) => {
@@ -624,7 +714,7 @@ impl Controller {
                 };
                 let _ = config.encode(out);
             }
-            Command::Other { .. } => self.stats.ignored_commands += 1,
+            Command::Other { id, arg } => self.handle_other(id, arg),
         }
     }
 }

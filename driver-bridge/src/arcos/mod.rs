@@ -9,6 +9,8 @@
 //! - [`sip`]: the standard SIP (0x32/0x33), decode and encode; [`config_packet`]: the CONFIGpac;
 //! - [`model`]: `p3dx` and `p3dx-sh` and their conversion factors; [`odometry`]: the 15-bit
 //!   wrapping position counters to a continuous pose;
+//! - [`sim`]: the simulators' extensions (MobileSim, AMRISim): their laser over the robot
+//!   connection, the true pose (SIMSTAT), placing the robot;
 //! - [`emulator`]: an ARCOS server for tests and `mmae emulate`.
 //!
 //! Device units (mm, mm/s, degrees, ARCOS angle and position units) stay inside this module;
@@ -24,6 +26,7 @@ pub mod emulator;
 pub mod model;
 pub mod odometry;
 pub mod packet;
+pub mod sim;
 pub mod sip;
 
 pub use checksum::checksum;

@@ -70,6 +70,14 @@ impl SimulatedBase {
         }
     }
 
+    /// Puts the base at `pose` (a simulator's SIM_SET_POSE): at rest, out of contact; the
+    /// distance and collision counts stay.
+    pub fn place(&mut self, pose: Pose) {
+        self.pose = pose;
+        self.velocity = VelocityCommand::STOP;
+        self.in_contact = false;
+    }
+
     /// The pose in the world's frame.
     pub fn pose(&self) -> Pose {
         self.pose

@@ -31,12 +31,14 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{Value, json};
 
-use crate::arcos::emulator::{BaseState, P3dxEmulator};
+use crate::arcos::emulator::{BaseState, P3dxEmulator, SimLaserRequest};
 use crate::arcos::model::RobotModel;
+use crate::arcos::sim::{LaserPacket, SimStat};
 use crate::lms200::BaudRate;
 use crate::lms200::emulator::{Lms200Emulator, OutputTiming, SentScan};
 use base::SimulatedBase;
 use faults::{Fault, LineFaults};
+use glam::DVec2;
 use pty::PtyPort;
 use transmitter::Transmitter;
 
@@ -125,6 +127,7 @@ struct Counters {
     lms_bytes_in: u64,
     arcos_bytes_in: u64,
     tcp_clients: u64,
+    sim_sweeps_sent: u64,
 }
 
 /// One line of the emulator's output.
@@ -298,6 +301,7 @@ impl Emulator {
     /// the lines, drive the base, send what is due. Events are appended to `reports`.
     pub fn step(&mut self, now_s: f64, reports: &mut Vec<Report>) {
         self.serve_arcos(now_s, reports);
+        self.apply_sim_pose(now_s, reports);
         let dt = (now_s - self.last_step_s).max(0.0);
         self.last_step_s = now_s;
         let (v, w) = self.p3dx.motion(now_s, dt);
@@ -314,6 +318,17 @@ impl Emulator {
         self.flush_arcos_pty(now_s);
         self.serve_lms(now_s, reports);
         self.report_changes(now_s, reports);
+    }
+
+    /// Places the base where a SIM_SET_POSE said (millimetres and degrees of the world frame).
+    fn apply_sim_pose(&mut self, now_s: f64, reports: &mut Vec<Report>) {
+        if let Some((x_mm, y_mm, theta_deg)) = self.p3dx.take_sim_pose() {
+            let pose = Pose::from_degrees(f64::from(x_mm) * 1e-3, f64::from(y_mm) * 1e-3, f64::from(theta_deg));
+            self.base.place(pose);
+            reports.push(Report::Event(json!({
+                "event": "placed", "t_s": now_s, "pose": [pose.x, pose.y, pose.theta.to_degrees()],
+            })));
+        }
     }
 
     fn serve_arcos(&mut self, now_s: f64, reports: &mut Vec<Report>) {
@@ -435,7 +450,60 @@ impl Emulator {
         let mut sip = Vec::with_capacity(64);
         self.p3dx.send_sip(&state, now_s, &mut sip);
         self.counters.sips_sent += 1;
+        // A simulator sends its laser and its true pose with each cycle, after the SIP.
+        self.sim_packets(&mut sip);
         self.send_arcos(&sip, now_s);
+    }
+
+    /// The simulated laser's packets (when a client enabled it) and a SIMSTAT (when asked for),
+    /// as MobileSim sends them, appended to `out`.
+    fn sim_packets(&mut self, out: &mut Vec<u8>) {
+        let pose = self.base.pose();
+        let request = self.p3dx.sim_laser();
+        if request.mode > 0 {
+            let ranges_mm = self.sim_sweep_mm(&request);
+            let extended = request.mode == 2;
+            let total = ranges_mm.len().min(usize::from(u16::MAX)) as u16;
+            let pose_fields = ((pose.x * 1e3) as i16, (pose.y * 1e3) as i16, pose.theta.to_degrees().round() as i16);
+            for (k, chunk) in ranges_mm.chunks(LaserPacket::max_readings(extended)).enumerate() {
+                let first = (k * LaserPacket::max_readings(extended)) as u16;
+                let packet = LaserPacket { total, first, ranges_mm: chunk.to_vec(), extended };
+                let _ = packet.encode(pose_fields, out);
+            }
+            self.counters.sim_sweeps_sent += 1;
+        }
+        if self.p3dx.take_sim_stat_due() {
+            let stat = SimStat {
+                sim_interval_ms: 100,
+                real_interval_ms: 100,
+                last_interval_ms: 100,
+                x_mm: (pose.x * 1e3).round() as i32,
+                y_mm: (pose.y * 1e3).round() as i32,
+                z_mm: 0,
+                theta_deg: pose.theta.to_degrees().round() as i32,
+            };
+            stat.encode(out);
+        }
+    }
+
+    /// The readings of the sweep a client asked for, mm, "no return" as the maximum range.
+    /// The standard 181 readings from -90 to +90 degrees come from the LMS200 model (with its
+    /// noise); another sweep is cast ray by ray.
+    fn sim_sweep_mm(&mut self, request: &SimLaserRequest) -> Vec<u16> {
+        let pose = self.base.pose();
+        let max = self.laser.config().range_max_m;
+        let to_mm = |r: f64| (r.clamp(0.0, max) * 1e3).round() as u16;
+        if *request == (SimLaserRequest { mode: request.mode, ..SimLaserRequest::default() }) {
+            self.laser.scan_noisy(&self.world.grid, &pose, &mut self.rng, &mut self.ranges);
+            return self.ranges.iter().map(|&r| to_mm(f64::from(r))).collect();
+        }
+        request
+            .angles_deg()
+            .map(|deg| {
+                let a = pose.theta + f64::from(deg).to_radians();
+                to_mm(mmae_sim::laser::cast_ray(&self.world.grid, pose.position(), DVec2::new(a.cos(), a.sin()), max))
+            })
+            .collect()
     }
 
     fn serve_lms(&mut self, now_s: f64, reports: &mut Vec<Report>) {
@@ -627,6 +695,7 @@ impl Emulator {
                 "plugged_in": self.arcos_line.as_ref().map(|l| l.port.is_plugged_in()),
                 "tcp_client": self.arcos_tcp.as_ref().map(|s| s.client.is_some()),
                 "bytes_in": self.counters.arcos_bytes_in, "sips_sent": self.counters.sips_sent,
+                "sim_laser_sweeps_sent": self.counters.sim_sweeps_sent,
                 "faults": arcos_faults.any(now_s), "dropped": arcos_faults.dropped,
                 "corrupted": arcos_faults.corrupted, "injected": arcos_faults.injected,
             },
