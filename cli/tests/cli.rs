@@ -146,3 +146,63 @@ fn calibrate_prints_a_confidence_threshold_for_the_shipped_smae() {
     let t: f32 = line["confidence_threshold = ".len()..].parse().unwrap();
     assert!(t > 0.0 && t.is_finite(), "{text}");
 }
+
+/// A 6 m x 3 m room of points 100 mm apart with a door, a RobotHome and a ForbiddenLine.
+fn room_map() -> String {
+    let mut points = Vec::new();
+    for x in (-3000..=3000).step_by(100) {
+        points.push((x, -1500));
+        if !(1000..=1800).contains(&x) {
+            points.push((x, 1500));
+        }
+    }
+    for y in (-1400..=1400).step_by(100) {
+        points.push((-3000, y));
+    }
+    let mut text = format!("2D-Map\nNumPoints: {}\nNumLines: 1\nResolution: 100\nLinesAreSorted: false\n", points.len());
+    text += "Cairn: RobotHome -2000 -800 0 \"\" ICON \"home\"\n";
+    text += "Cairn: ForbiddenLine 0 0 0 \"\" ICON \"keep out\" 0 -1500 0 1500\n";
+    text += "LINES\n3000 -1500 3000 1500\nDATA\n";
+    for (x, y) in points {
+        text += &format!("{x} {y}\n");
+    }
+    text
+}
+
+#[test]
+fn aria_map_worlds_are_shown_converted_and_driven_in() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    std::fs::write(p.join("room.map"), room_map()).unwrap();
+    let text = ok(&["worlds", "show", "room.map"], p);
+    assert!(text.contains("ARIA map    2D-Map, Resolution 100 mm"), "{text}");
+    assert!(text.contains("1 forbidden") && text.contains("-2.000,-0.800,0.0"), "{text}");
+    let text = ok(&["worlds", "show", "room.map", "--resolution", "0.1"], p);
+    assert!(text.contains("cells at 0.1000 m"), "{text}");
+
+    let text = ok(&["worlds", "convert", "room.map", "--out", "room.yaml"], p);
+    assert!(text.contains("left out 1 ForbiddenLine"), "{text}");
+    assert!(std::fs::read(p.join("room.pgm")).unwrap().starts_with(b"P5"));
+    let yaml_world = ok(&["worlds", "show", "room.yaml"], p);
+    assert!(yaml_world.contains("start poses 1"), "{yaml_world}");
+
+    ok(&["worlds", "convert", "room.yaml", "--out", "back.map"], p);
+    let text = ok(&["worlds", "show", "back.map"], p);
+    assert!(text.contains("-2.000,-0.800,0.0"), "{text}");
+    ok(&["worlds", "convert", "curved", "--out", "curved.map"], p);
+    assert!(std::fs::read_to_string(p.join("curved.map")).unwrap().starts_with("2D-Map\n"));
+
+    let text = ok(
+        &["record", "--world", "room.map", "--demonstrator", "reactive", "--duration", "30", "--out", "r.mmds"],
+        p,
+    );
+    assert!(text.contains("recorded 300 frames"), "{text}");
+
+    std::fs::write(p.join("bad.map"), "2D-Map\nDATA\n1 2\n3 four\n").unwrap();
+    let out = mmae(&["worlds", "show", "bad.map"], p);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.map:4") && err.contains("DATA point"), "{err}");
+    let out = mmae(&["worlds", "convert", "room.map", "--out", "room.txt"], p);
+    assert!(String::from_utf8_lossy(&out.stderr).contains(".yaml (map_server) or .map (ARIA)"));
+}

@@ -18,7 +18,7 @@ fn free_poses(world: &World, n: usize) -> Vec<Pose> {
         let p = Pose::new(
             lo.x + rng.random_range(0.0..size.x),
             lo.y + rng.random_range(0.0..size.y),
-            rng.random_range(-3.14..3.14),
+            rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
         );
         if world.grid.clearance_at(p.position()) > 0.3 {
             poses.push(p);

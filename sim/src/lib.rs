@@ -3,8 +3,9 @@
 //! A deterministic, faster-than-real-time simulator of a Pioneer P3-DX with a SICK LMS200 laser,
 //! standing in for the Stage simulation of Sergeant et al. (ACRA 2015). It provides:
 //!
-//! - [`World`]s: ROS map_server maps ([`mapserver`]), the built-in corridors (`endless`, `short`,
-//!   `long`, `curved`) and a generator of random complex worlds ([`generate`]);
+//! - [`World`]s: ROS map_server maps ([`mapserver`]), ARIA `.map` files ([`ariamap`]), the
+//!   built-in corridors (`endless`, `short`, `long`, `curved`) and a generator of random complex
+//!   worlds ([`generate`]);
 //! - the [`Laser`] (181 beams over 180 degrees, exact ray casting against the grid, optional
 //!   Gaussian noise) and the [`Robot`] (differential drive, footprint collision, optional
 //!   actuator dynamics);
@@ -25,6 +26,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod ariamap;
 pub mod canvas;
 pub mod dataset;
 pub mod demonstrator;

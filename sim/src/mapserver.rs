@@ -311,11 +311,29 @@ pub fn classify(mean: f64, meta: &MapMeta) -> Occupancy {
     }
 }
 
+/// The bitmap format [`save_as`] writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ImageFormat {
+    /// 8-bit grey PNG (`<stem>.png`).
+    Png,
+    /// Binary 8-bit PGM (`<stem>.pgm`), as map_server's map_saver writes.
+    Pgm,
+}
+
 /// Writes `<stem>.png` (8-bit grey, black = occupied, white = free) and `<stem>.yaml` into `dir`
 /// (created if needed) and returns the YAML path; [`load`] of it gives back the same grid. The
 /// stem may hold ASCII letters, digits, `-`, `_` and `.` (not first).
 pub fn save(grid: &Grid, dir: &Path, stem: &str) -> Result<PathBuf, MapError> {
-    let png = dir.join(format!("{stem}.png"));
+    save_as(grid, dir, stem, ImageFormat::Png)
+}
+
+/// As [`save`], with the bitmap in `format`.
+pub fn save_as(grid: &Grid, dir: &Path, stem: &str, format: ImageFormat) -> Result<PathBuf, MapError> {
+    let extension = match format {
+        ImageFormat::Png => "png",
+        ImageFormat::Pgm => "pgm",
+    };
+    let png = dir.join(format!("{stem}.{extension}"));
     let yaml = dir.join(format!("{stem}.yaml"));
     // The stem goes into the YAML unquoted and must not leave `dir`.
     let plain = |c: char| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.');
@@ -341,13 +359,15 @@ pub fn save(grid: &Grid, dir: &Path, stem: &str) -> Result<PathBuf, MapError> {
         let row = h - 1 - y as usize;
         image::Luma([if occupancy[row * w + x as usize] { 0 } else { 255 }])
     });
-    image
-        .save_with_format(&png, image::ImageFormat::Png)
-        .map_err(|source| MapError::Encode { path: png.clone(), source })?;
+    let encoded = match format {
+        ImageFormat::Png => image.save_with_format(&png, image::ImageFormat::Png),
+        ImageFormat::Pgm => write_pgm(&image, &png),
+    };
+    encoded.map_err(|source| MapError::Encode { path: png.clone(), source })?;
     let origin = grid.origin();
     // `{:?}` prints the shortest text that parses back to the same f64, so the round trip is exact.
     let text = format!(
-        "image: {stem}.png\nresolution: {:?}\norigin: [{:?}, {:?}, 0.0]\nnegate: 0\noccupied_thresh: {SAVE_OCCUPIED_THRESH}\nfree_thresh: {SAVE_FREE_THRESH}\nmode: trinary\n",
+        "image: {stem}.{extension}\nresolution: {:?}\norigin: [{:?}, {:?}, 0.0]\nnegate: 0\noccupied_thresh: {SAVE_OCCUPIED_THRESH}\nfree_thresh: {SAVE_FREE_THRESH}\nmode: trinary\n",
         grid.resolution(),
         origin.x,
         origin.y,
@@ -356,7 +376,21 @@ pub fn save(grid: &Grid, dir: &Path, stem: &str) -> Result<PathBuf, MapError> {
     Ok(yaml)
 }
 
-#[cfg(test)]
+/// A binary PGM (P5): the image crate's default PNM output is PAM (P7), which map_server's
+/// image loader does not read.
+fn write_pgm(image: &image::GrayImage, path: &Path) -> Result<(), image::ImageError> {
+    use image::codecs::pnm::{PnmEncoder, PnmSubtype, SampleEncoding};
+    use image::ImageEncoder;
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    PnmEncoder::new(file).with_subtype(PnmSubtype::Graymap(SampleEncoding::Binary)).write_image(
+        image.as_raw(),
+        image.width(),
+        image.height(),
+        image::ExtendedColorType::L8,
+    )
+}
+
+#[cfg(test)]#[cfg(test)]
 mod tests {
     use super::*;
 

@@ -141,7 +141,7 @@ pub fn drive(
     let start = config.start.unwrap_or_else(|| default_start(world));
     let mut demonstrator = Driver::new(world, kind, &start, config.seed)?;
     let laser = Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m, ..Default::default() });
-    let mut noise_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x6e6f_6973_65);
+    let mut noise_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x006e_6f69_7365);
     let mut robot = Robot::new(config.robot, start);
     let mut ranges = [0.0f32; BEAMS];
     let ticks = (config.duration_s / CONTROL_PERIOD_S).round() as u64;

@@ -1,8 +1,9 @@
 //! Worlds: a grid, a name and the starting poses that make sense in it.
 //!
-//! A world is named on the command line either by a built-in name ([`BUILTIN_WORLDS`]) or by the
-//! path of a ROS map_server YAML file; [`World::resolve`] takes both.
+//! A world is named on the command line by a built-in name ([`BUILTIN_WORLDS`]), the path of a
+//! ROS map_server YAML file or the path of an ARIA `.map` file; [`World::resolve`] takes all three.
 
+use crate::ariamap::{self, AriaMapError, RasterOptions};
 use crate::canvas::Canvas;
 use crate::geometry::Pose;
 use crate::grid::Grid;
@@ -52,9 +53,17 @@ pub enum WorldError {
     /// The map file could not be loaded.
     #[error(transparent)]
     Map(#[from] MapError),
+    /// The ARIA map file could not be loaded.
+    #[error(transparent)]
+    AriaMap(#[from] AriaMapError),
     /// The poses file beside the map could not be read.
     #[error(transparent)]
     Poses(#[from] PosesError),
+}
+
+/// Whether a path names an ARIA map (its extension is `map`, in any case).
+pub fn is_aria_map(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e.eq_ignore_ascii_case("map"))
 }
 
 fn builtin_names() -> String {
@@ -72,12 +81,13 @@ pub struct World {
     pub grid: Grid,
     /// Sensible starting poses (may be empty for a map without a poses file).
     pub start_poses: Vec<Pose>,
-    /// The YAML file the world came from, if any.
+    /// The map file the world came from, if any.
     pub source: Option<PathBuf>,
 }
 
 impl World {
-    /// A built-in world by name or a map_server YAML file by path.
+    /// A built-in world by name, or a map file by path: an ARIA map if its name ends in `.map`
+    /// (rasterised with [`RasterOptions::default`]), else a map_server YAML file.
     pub fn resolve(spec: &str) -> Result<Self, WorldError> {
         if let Some(world) = Self::builtin(spec) {
             return Ok(world);
@@ -89,13 +99,27 @@ impl World {
         Err(WorldError::Unknown(spec.to_string()))
     }
 
-    /// Loads a map_server YAML file; starting poses come from `<stem>.poses` beside it, if present.
-    pub fn load(yaml: &Path) -> Result<Self, WorldError> {
-        let grid = mapserver::load(yaml)?;
-        let poses_path = yaml.with_extension("poses");
-        let start_poses = if poses_path.exists() { poses::read(&poses_path)? } else { Vec::new() };
-        let name = yaml.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-        Ok(Self { name, kind: WorldKind::Map, grid, start_poses, source: Some(yaml.to_path_buf()) })
+    /// Loads a map file: an ARIA map if its name ends in `.map`, else a map_server YAML file.
+    /// Starting poses come from `<stem>.poses` beside it, if present; else an ARIA map's own
+    /// (`RobotHome`, `Dock`, `Goal` objects).
+    pub fn load(path: &Path) -> Result<Self, WorldError> {
+        Self::load_with(path, &RasterOptions::default())
+    }
+
+    /// As [`World::load`], an ARIA map rasterised with `options`.
+    pub fn load_with(path: &Path, options: &RasterOptions) -> Result<Self, WorldError> {
+        let poses_path = path.with_extension("poses");
+        let beside = if poses_path.exists() { Some(poses::read(&poses_path)?) } else { None };
+        let (grid, start_poses) = if is_aria_map(path) {
+            let map = ariamap::read(path)?;
+            let grid = map.rasterise(options, path)?;
+            let poses = beside.unwrap_or_else(|| map.start_poses(&grid));
+            (grid, poses)
+        } else {
+            (mapserver::load(path)?, beside.unwrap_or_default())
+        };
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        Ok(Self { name, kind: WorldKind::Map, grid, start_poses, source: Some(path.to_path_buf()) })
     }
 
     /// A built-in world, or `None` for an unknown name.

@@ -26,10 +26,10 @@ fn hour(world: &str, kind: DemonstratorKind, seed: u64) -> (record::DriveSummary
 
 fn check_ranges(summary: &record::DriveSummary) {
     let (lo, hi) = summary.linear_range_mps;
-    assert!(lo >= 0.0 && lo < 0.01, "linear min {lo}");
+    assert!((0.0..0.01).contains(&lo), "linear min {lo}");
     assert!(hi <= 0.45 + 1e-9 && hi > 0.4, "linear max {hi}");
     let (lo, hi) = summary.angular_range_rps;
-    assert!(lo >= -1.0 - 1e-9 && lo < -0.9, "angular min {lo}");
+    assert!((-1.0 - 1e-9..-0.9).contains(&lo), "angular min {lo}");
     assert!(hi <= 1.0 + 1e-9 && hi > 0.9, "angular max {hi}");
 }
 

@@ -211,6 +211,11 @@ fn save_then_load_reproduces_the_grid() {
     assert_eq!(back.origin(), grid.origin());
     assert_eq!(back.occupancy(), grid.occupancy());
 
+    let yaml = mapserver::save_as(&grid, &dir.path().join("out"), "room-pgm", mapserver::ImageFormat::Pgm).unwrap();
+    assert!(std::fs::read(dir.path().join("out/room-pgm.pgm")).unwrap().starts_with(b"P5"));
+    let back = mapserver::load(&yaml).unwrap();
+    assert_eq!((back.origin(), back.occupancy()), (grid.origin(), grid.occupancy()));
+
     let err = mapserver::save(&grid, dir.path(), "../escape").unwrap_err().to_string();
     assert!(err.contains("../escape"), "{err}");
 }

@@ -50,7 +50,7 @@ impl ModeArg {
 /// robot's services.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    /// World: a built-in name (see `mmae worlds`), a map_server YAML file or an ARIA .map file.
     #[arg(long, default_value = "short")]
     world: String,
     /// How to run the model.

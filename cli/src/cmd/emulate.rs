@@ -35,7 +35,7 @@ use mmae_sim::{Pose, World};
 #[derive(Debug, clap::Args)]
 #[command(verbatim_doc_comment)]
 pub struct Args {
-    /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    /// World: a built-in name (see `mmae worlds`), a map_server YAML file or an ARIA .map file.
     #[arg(long, default_value = "short")]
     world: String,
     /// Start pose as x,y,theta_degrees [default: the world's first starting pose].

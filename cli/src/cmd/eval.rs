@@ -107,7 +107,7 @@ enum OnOff {
 
 #[derive(Debug, clap::Args)]
 struct SingleArgs {
-    /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    /// World: a built-in name (see `mmae worlds`), a map_server YAML file or an ARIA .map file.
     #[arg(long, required = true)]
     world: Option<String>,
     /// Start poses, one `x,y,theta_degrees` a line (metres in the map's frame) [default: the

@@ -26,7 +26,7 @@ enum Demonstrator {
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    /// World: a built-in name (see `mmae worlds`), a map_server YAML file or an ARIA .map file.
     #[arg(long, required_unless_present = "live")]
     world: Option<String>,
     /// Duration in seconds [default: 3600 simulated; with --live, until Ctrl-C or SIGTERM].

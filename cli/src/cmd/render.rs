@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    /// World: a built-in name (see `mmae worlds`), a map_server YAML file or an ARIA .map file.
     #[arg(long, default_value = "short")]
     world: String,
     /// Trajectory CSV (time_s,x_m,y_m,theta_rad,linear_mps,angular_rps), as written by
