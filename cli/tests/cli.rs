@@ -159,7 +159,8 @@ fn room_map() -> String {
     for y in (-1400..=1400).step_by(100) {
         points.push((-3000, y));
     }
-    let mut text = format!("2D-Map\nNumPoints: {}\nNumLines: 1\nResolution: 100\nLinesAreSorted: false\n", points.len());
+    let mut text =
+        format!("2D-Map\nNumPoints: {}\nNumLines: 1\nResolution: 100\nLinesAreSorted: false\n", points.len());
     text += "Cairn: RobotHome -2000 -800 0 \"\" ICON \"home\"\n";
     text += "Cairn: ForbiddenLine 0 0 0 \"\" ICON \"keep out\" 0 -1500 0 1500\n";
     text += "LINES\n3000 -1500 3000 1500\nDATA\n";
@@ -192,10 +193,8 @@ fn aria_map_worlds_are_shown_converted_and_driven_in() {
     ok(&["worlds", "convert", "curved", "--out", "curved.map"], p);
     assert!(std::fs::read_to_string(p.join("curved.map")).unwrap().starts_with("2D-Map\n"));
 
-    let text = ok(
-        &["record", "--world", "room.map", "--demonstrator", "reactive", "--duration", "30", "--out", "r.mmds"],
-        p,
-    );
+    let text =
+        ok(&["record", "--world", "room.map", "--demonstrator", "reactive", "--duration", "30", "--out", "r.mmds"], p);
     assert!(text.contains("recorded 300 frames"), "{text}");
 
     std::fs::write(p.join("bad.map"), "2D-Map\nDATA\n1 2\n3 four\n").unwrap();

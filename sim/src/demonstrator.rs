@@ -8,6 +8,7 @@
 //! command goes out it is checked against a short forward simulation of the footprint, so a
 //! demonstrator never collides.
 
+use crate::body::Body;
 use crate::geometry::{Pose, wrap_angle};
 use crate::grid::Grid;
 use crate::planner::{Planner, PlannerConfig};
@@ -107,6 +108,8 @@ pub enum GoalPolicy {
 /// Tuning of the path follower, like a local planner's parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DemonstratorConfig {
+    /// The body whose footprint the safety check and the planner keep off the walls.
+    pub body: Body,
     /// Top linear speed in m/s.
     pub max_linear_mps: f64,
     /// Top angular speed in rad/s.
@@ -137,6 +140,7 @@ impl DemonstratorConfig {
     /// Its rate limits and safety check.
     pub fn shaping(&self) -> CommandShaping {
         CommandShaping {
+            body: self.body,
             linear_accel_mps2: self.linear_accel_mps2,
             angular_accel_rps2: self.angular_accel_rps2,
             safety_horizon_s: self.safety_horizon_s,
@@ -148,6 +152,7 @@ impl DemonstratorConfig {
 impl Default for DemonstratorConfig {
     fn default() -> Self {
         Self {
+            body: Body::default(),
             max_linear_mps: 0.45,
             max_angular_rps: 1.0,
             linear_accel_mps2: 0.5,
@@ -181,8 +186,14 @@ pub struct Demonstrator {
 }
 
 impl Demonstrator {
-    /// The demonstrator of `kind` for `world`, starting from `start`, seeded.
-    pub fn new(world: &World, kind: DemonstratorKind, start: &Pose, seed: u64) -> Result<Self, DemonstratorError> {
+    /// The demonstrator of `kind` for a robot of `body` in `world`, starting from `start`, seeded.
+    pub fn new(
+        world: &World,
+        kind: DemonstratorKind,
+        body: Body,
+        start: &Pose,
+        seed: u64,
+    ) -> Result<Self, DemonstratorError> {
         let policy = match (kind, world.kind) {
             (DemonstratorKind::Endless, WorldKind::Corridor { .. }) => {
                 GoalPolicy::RandomInBox { min: DVec2::new(-8.0, -0.4), max: DVec2::new(8.0, 0.4), min_distance_m: 2.0 }
@@ -198,7 +209,7 @@ impl Demonstrator {
             (DemonstratorKind::Reactive, _) => return Err(DemonstratorError::NotPlanned),
             (k, _) => return Err(DemonstratorError::NotACorridor { kind: k.name(), world: world.name.clone() }),
         };
-        Self::with_policy(&world.grid, policy, DemonstratorConfig::default(), start, seed)
+        Self::with_policy(&world.grid, policy, DemonstratorConfig { body, ..Default::default() }, start, seed)
     }
 
     /// A demonstrator with an explicit goal policy and tuning.
@@ -209,7 +220,9 @@ impl Demonstrator {
         start: &Pose,
         seed: u64,
     ) -> Result<Self, DemonstratorError> {
-        let planner = Planner::new(grid, config.planner);
+        // The path keeps the robot where it can still turn on the spot.
+        let min_clearance_m = config.planner.min_clearance_m.max(config.body.turning_radius_m() + 0.02);
+        let planner = Planner::new(grid, PlannerConfig { min_clearance_m, ..config.planner });
         let reachable = match policy {
             GoalPolicy::RandomReachable { .. } => {
                 let r = planner.reachable_from(start.position());
@@ -342,6 +355,8 @@ impl Demonstrator {
 /// one, then fall back to slower or turning-only commands until one is safe.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommandShaping {
+    /// The body the safety check keeps off the walls.
+    pub body: Body,
     /// Largest change of the linear command per second, in m/s².
     pub linear_accel_mps2: f64,
     /// Largest change of the angular command per second, in rad/s².
@@ -369,7 +384,7 @@ impl CommandShaping {
         ];
         candidates
             .into_iter()
-            .find(|cmd| command_is_safe(grid, pose, *cmd, self.safety_horizon_s, self.safety_margin_m))
+            .find(|cmd| command_is_safe(grid, &self.body, pose, *cmd, self.safety_horizon_s, self.safety_margin_m))
             .unwrap_or(VelocityCommand::STOP)
     }
 }

@@ -8,7 +8,8 @@
 //!   worlds ([`generate`]);
 //! - the [`Laser`] (181 beams over 180 degrees, exact ray casting against the grid, optional
 //!   Gaussian noise) and the [`Robot`] (differential drive, footprint collision, optional
-//!   actuator dynamics);
+//!   actuator dynamics) with its [`Body`] (footprint about the axle and laser mounting of the
+//!   P3-DX as ARIA gives them, or the paper's Stage body);
 //! - [`Demonstrator`]s that drive like a teleoperator or a local planner, to record
 //!   [`dataset`]s of scans and commands;
 //! - time-to-collision [`trial`]s for any [`Policy`].
@@ -27,6 +28,7 @@
 #![deny(missing_docs)]
 
 pub mod ariamap;
+pub mod body;
 pub mod canvas;
 pub mod dataset;
 pub mod demonstrator;
@@ -46,6 +48,7 @@ pub mod trajectory;
 pub mod trial;
 pub mod world;
 
+pub use body::Body;
 pub use demonstrator::Demonstrator;
 pub use geometry::Pose;
 pub use grid::Grid;

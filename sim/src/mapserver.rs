@@ -379,8 +379,8 @@ pub fn save_as(grid: &Grid, dir: &Path, stem: &str, format: ImageFormat) -> Resu
 /// A binary PGM (P5): the image crate's default PNM output is PAM (P7), which map_server's
 /// image loader does not read.
 fn write_pgm(image: &image::GrayImage, path: &Path) -> Result<(), image::ImageError> {
-    use image::codecs::pnm::{PnmEncoder, PnmSubtype, SampleEncoding};
     use image::ImageEncoder;
+    use image::codecs::pnm::{PnmEncoder, PnmSubtype, SampleEncoding};
     let file = std::io::BufWriter::new(std::fs::File::create(path)?);
     PnmEncoder::new(file).with_subtype(PnmSubtype::Graymap(SampleEncoding::Binary)).write_image(
         image.as_raw(),
@@ -390,7 +390,8 @@ fn write_pgm(image: &image::GrayImage, path: &Path) -> Result<(), image::ImageEr
     )
 }
 
-#[cfg(test)]#[cfg(test)]
+#[cfg(test)]
+#[cfg(test)]
 mod tests {
     use super::*;
 

@@ -7,15 +7,18 @@
 //! footprint (plus a margin) could travel straight that way, picks the most open direction,
 //! preferring straight ahead and the course it already holds, and steers for the middle of the
 //! open sector around it, which keeps it in the middle of a corridor. Speed follows the room
-//! ahead; with no room ahead it turns on the spot. Commands are rate-limited like a local
+//! ahead; with no room ahead it turns on the spot, except in a passage narrower than the circle
+//! it turns in (a doorway, a narrow corridor), where it drives on through if the footprint itself
+//! fits. Commands are rate-limited like a local
 //! planner's and checked against a short forward simulation of the footprint before they go out,
 //! so it never collides.
 
+use crate::body::Body;
 use crate::demonstrator::{CommandShaping, DemonstratorConfig};
 use crate::geometry::Pose;
 use crate::grid::Grid;
 use crate::laser::{ANGLE_INCREMENT_RAD, ANGLE_MIN_RAD, BEAMS};
-use crate::robot::{FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M, VelocityCommand};
+use crate::robot::VelocityCommand;
 
 /// Tuning of the reactive driver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,6 +56,15 @@ pub struct ReactiveConfig {
     pub turn_in_place_rad: f64,
 }
 
+impl ReactiveConfig {
+    /// The default tuning for a robot of `body`.
+    pub fn for_body(body: Body) -> Self {
+        let mut config = Self::default();
+        config.shaping.body = body;
+        config
+    }
+}
+
 impl Default for ReactiveConfig {
     fn default() -> Self {
         let planned = DemonstratorConfig::default();
@@ -73,6 +85,17 @@ impl Default for ReactiveConfig {
             turn_in_place_rad: 1.0,
         }
     }
+}
+
+/// Where [`ReactiveDriver::steer`] would go.
+#[derive(Debug, Clone, Copy)]
+struct Steer {
+    /// The middle of the open sector, radians from the heading.
+    aim: f64,
+    /// The speed the room ahead and the aim allow, m/s.
+    linear: f64,
+    /// Whether the way is clearly free and nearly ahead.
+    open: bool,
 }
 
 /// Candidate directions: one a degree across the laser's field of view.
@@ -107,17 +130,31 @@ impl ReactiveDriver {
     }
 
     /// How far the footprint plus margin could travel straight in each candidate direction
-    /// before touching a laser return, capped at the horizon, in metres.
+    /// before touching a laser return, capped at the horizon, in metres. The swept strip is as
+    /// wide as the circle the footprint turns in about the axle, so the robot only drives where
+    /// it can still turn round on the spot.
     pub fn free_travel(&self, ranges: &[f32; BEAMS]) -> [f64; DIRECTIONS] {
         let c = &self.config;
-        // The swept strip is as wide as the circle the footprint turns in, so the robot only
-        // drives where it can still turn round on the spot.
-        let turning_radius = (FOOTPRINT_LENGTH_M / 2.0).hypot(FOOTPRINT_WIDTH_M / 2.0);
-        let half_width = turning_radius + c.margin_m;
-        let front = turning_radius + c.margin_m;
+        let reach = c.shaping.body.turning_radius_m() + c.margin_m;
+        self.travel(ranges, reach, reach)
+    }
+
+    /// As [`ReactiveDriver::free_travel`] for the footprint itself (its half width and its front,
+    /// plus the margin): where the robot fits, though it may not turn round there.
+    pub fn narrow_travel(&self, ranges: &[f32; BEAMS]) -> [f64; DIRECTIONS] {
+        let c = &self.config;
+        let body = c.shaping.body;
+        self.travel(ranges, body.width_m / 2.0 + c.margin_m, body.length_front_m + c.margin_m)
+    }
+
+    /// Free travel of a strip `half_width` wide either side, whose front is `front` ahead of the axle.
+    fn travel(&self, ranges: &[f32; BEAMS], half_width: f64, front: f64) -> [f64; DIRECTIONS] {
+        let c = &self.config;
+        let laser_ahead = c.shaping.body.laser_ahead_m;
+        // Returns as seen from the axle, which is behind the laser.
         let points: [(f64, f64); BEAMS] = std::array::from_fn(|k| {
             let r = if ranges[k].is_finite() { f64::from(ranges[k]) } else { c.horizon_m + front };
-            (r * self.dirs[k].0, r * self.dirs[k].1)
+            (r * self.dirs[k].0 + laser_ahead, r * self.dirs[k].1)
         });
         std::array::from_fn(|d| {
             let (ux, uy) = self.dirs[d];
@@ -140,11 +177,10 @@ impl ReactiveDriver {
         self.smooth_and_check(grid, pose, desired)
     }
 
-    /// The command before rate limiting and the safety check.
-    fn desired(&mut self, ranges: &[f32; BEAMS]) -> VelocityCommand {
-        let c = self.config;
-        let free = self.free_travel(ranges);
-        let ahead = free[DIRECTIONS / 2];
+    /// The most open direction in `free` (preferring straight ahead and the course held), the
+    /// middle of its open sector, and the speed the room ahead allows towards it.
+    fn steer(&self, free: &[f64; DIRECTIONS]) -> Steer {
+        let c = &self.config;
         let score = |d: usize| {
             let a = direction_angle(d);
             free[d]
@@ -152,31 +188,53 @@ impl ReactiveDriver {
                 - c.course_preference_m_per_rad * (a - self.course_rad).abs()
         };
         let best = (0..DIRECTIONS).max_by(|&a, &b| score(a).total_cmp(&score(b))).unwrap_or(DIRECTIONS / 2);
-        let aim = self.sector_middle(&free, best);
-        let room = ((ahead - c.stop_distance_m) / c.slow_down_m).clamp(0.0, 1.0);
+        let aim = self.sector_middle(free, best);
+        let room = ((free[DIRECTIONS / 2] - c.stop_distance_m) / c.slow_down_m).clamp(0.0, 1.0);
         let aligned = (1.0 - aim.abs() / c.turn_in_place_rad).max(0.0);
-        let linear = c.max_linear_mps * room * aligned;
+        // Clearly free and nearly ahead.
+        let open = free[best] >= c.resume_distance_m && aim.abs() < c.turn_in_place_rad / 2.0;
+        Steer { aim, linear: c.max_linear_mps * room * aligned, open }
+    }
+
+    /// The command before rate limiting and the safety check.
+    fn desired(&mut self, ranges: &[f32; BEAMS]) -> VelocityCommand {
+        let c = self.config;
+        let free = self.free_travel(ranges);
+        let wide = self.steer(&free);
+        let must_turn = wide.linear < c.min_linear_mps || wide.aim.abs() > c.turn_in_place_rad;
         // Turning on the spot goes on, the same way, until the way is clearly free and nearly
         // ahead: deciding afresh every tick would swing to and fro in a dead end.
-        let free_again = free[best] >= c.resume_distance_m && aim.abs() < c.turn_in_place_rad / 2.0;
-        let must_turn = linear < c.min_linear_mps || aim.abs() > c.turn_in_place_rad;
-        if (self.spin.is_some() && !free_again) || must_turn {
-            let side = if aim.abs() > c.turn_in_place_rad / 2.0 {
-                aim.signum()
-            } else {
-                // Nothing open to one side: turn towards the side with more room.
-                let left: f64 = free[DIRECTIONS / 2..].iter().sum();
-                let right: f64 = free[..DIRECTIONS / 2].iter().sum();
-                if left >= right { 1.0 } else { -1.0 }
-            };
-            let turn = *self.spin.get_or_insert(side);
-            self.course_rad = turn * std::f64::consts::FRAC_PI_2;
-            return VelocityCommand::new(0.0, turn * c.max_angular_rps);
+        let mut go = wide;
+        if (self.spin.is_some() && !wide.open) || must_turn {
+            // A passage narrower than the turning circle (a doorway, a narrow corridor): no room
+            // to turn round in it, but the footprint fits, so drive on through it.
+            let narrow = self.steer(&self.narrow_travel(ranges));
+            if !(narrow.open && narrow.linear >= c.min_linear_mps) {
+                return self.spin_on(&free, wide.aim);
+            }
+            go = narrow;
         }
         self.spin = None;
-        self.course_rad = aim;
-        let angular = (c.heading_gain * aim).clamp(-c.max_angular_rps, c.max_angular_rps);
-        VelocityCommand::new(linear, angular)
+        self.course_rad = go.aim;
+        let angular = (c.heading_gain * go.aim).clamp(-c.max_angular_rps, c.max_angular_rps);
+        VelocityCommand::new(go.linear, angular)
+    }
+
+    /// Turns on the spot: towards `aim` if it lies well to a side, else towards the side with
+    /// more room, and on the same way once started.
+    fn spin_on(&mut self, free: &[f64; DIRECTIONS], aim: f64) -> VelocityCommand {
+        let c = &self.config;
+        let side = if aim.abs() > c.turn_in_place_rad / 2.0 {
+            aim.signum()
+        } else {
+            // Nothing open to one side: turn towards the side with more room.
+            let left: f64 = free[DIRECTIONS / 2..].iter().sum();
+            let right: f64 = free[..DIRECTIONS / 2].iter().sum();
+            if left >= right { 1.0 } else { -1.0 }
+        };
+        let turn = *self.spin.get_or_insert(side);
+        self.course_rad = turn * std::f64::consts::FRAC_PI_2;
+        VelocityCommand::new(0.0, turn * c.max_angular_rps)
     }
 
     /// The middle of the open sector around direction `best`: the directions next to it whose
@@ -215,26 +273,35 @@ fn direction_angle(k: usize) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Laser, LaserConfig, World};
+    use crate::{Body, Laser, LaserConfig, World};
 
+    /// The scan the P3-DX's laser sees with the robot at `pose`.
     fn scan(world: &World, pose: &Pose) -> [f32; BEAMS] {
+        scan_from(world, &Body::P3DX.laser_pose(pose))
+    }
+
+    fn scan_from(world: &World, laser: &Pose) -> [f32; BEAMS] {
         let mut ranges = [0.0; BEAMS];
-        Laser::new(LaserConfig::default()).scan(&world.grid, pose, &mut ranges);
+        Laser::new(LaserConfig::default()).scan(&world.grid, laser, &mut ranges);
         ranges
     }
 
     #[test]
     fn free_travel_ahead_in_a_corridor_is_the_distance_to_the_end_wall() {
         let world = World::builtin("short").unwrap();
-        let driver = ReactiveDriver::default();
-        // From x = 4 facing +x, the end wall is 2.5 m ahead; the turning circle and the margin
-        // take 0.2967 + 0.1 m.
-        let reach = 0.2275f64.hypot(0.1905) + 0.1;
-        let free = driver.free_travel(&scan(&world, &Pose::new(4.0, 0.0, 0.0)));
-        assert!((free[90] - (2.5 - reach)).abs() < 1e-3, "{}", free[90]);
-        // Sideways, the walls are 1 m away.
-        assert!((free[180] - (1.0 - reach)).abs() < 1e-3, "{}", free[180]);
-        assert!(free[90] > free[60] && free[90] > free[120]);
+        let pose = Pose::new(4.0, 0.0, 0.0);
+        // From the axle at x = 4 facing +x, the end wall is 2.5 m ahead; the turning circle and
+        // the margin take 0.3685 + 0.1 m for the P3-DX (its laser 18 mm ahead of the axle), and
+        // 0.2967 + 0.1 m for the paper's centred body.
+        for (body, reach) in [(Body::P3DX, 0.301f64.hypot(0.2125) + 0.1), (Body::STAGE, 0.2275f64.hypot(0.1905) + 0.1)]
+        {
+            let driver = ReactiveDriver::new(ReactiveConfig::for_body(body));
+            let free = driver.free_travel(&scan_from(&world, &body.laser_pose(&pose)));
+            assert!((free[90] - (2.5 - reach)).abs() < 1e-3, "{body}: {}", free[90]);
+            // Sideways, the walls are 1 m away.
+            assert!((free[180] - (1.0 - reach)).abs() < 1e-3, "{body}: {}", free[180]);
+            assert!(free[90] > free[60] && free[90] > free[120]);
+        }
     }
 
     #[test]

@@ -1,12 +1,13 @@
 //! Recording demonstrations: a demonstrator drives the simulated robot and every control tick
 //! yields the scan the robot saw and the command it was given in response.
 
+use crate::body::Body;
 use crate::dataset::{DatasetWriteError, DatasetWriter, Frame, Header, SensorInfo};
 use crate::demonstrator::{Demonstrator, DemonstratorError, DemonstratorKind};
 use crate::geometry::Pose;
 use crate::grid::Grid;
 use crate::laser::{BEAMS, Laser, LaserConfig};
-use crate::reactive::ReactiveDriver;
+use crate::reactive::{ReactiveConfig, ReactiveDriver};
 use crate::robot::{CONTROL_PERIOD_S, Robot, RobotConfig, VelocityCommand};
 use crate::world::World;
 use rand::SeedableRng;
@@ -107,10 +108,16 @@ enum Driver {
 }
 
 impl Driver {
-    fn new(world: &World, kind: DemonstratorKind, start: &Pose, seed: u64) -> Result<Self, DemonstratorError> {
+    fn new(
+        world: &World,
+        kind: DemonstratorKind,
+        body: Body,
+        start: &Pose,
+        seed: u64,
+    ) -> Result<Self, DemonstratorError> {
         Ok(match kind {
-            DemonstratorKind::Reactive => Self::Reactive(Box::default()),
-            _ => Self::Planned(Box::new(Demonstrator::new(world, kind, start, seed)?)),
+            DemonstratorKind::Reactive => Self::Reactive(Box::new(ReactiveDriver::new(ReactiveConfig::for_body(body)))),
+            _ => Self::Planned(Box::new(Demonstrator::new(world, kind, body, start, seed)?)),
         })
     }
 
@@ -139,7 +146,7 @@ pub fn drive(
 ) -> Result<DriveSummary, RecordError> {
     let kind = config.demonstrator.unwrap_or_else(|| DemonstratorKind::for_world(world));
     let start = config.start.unwrap_or_else(|| default_start(world));
-    let mut demonstrator = Driver::new(world, kind, &start, config.seed)?;
+    let mut demonstrator = Driver::new(world, kind, config.robot.body, &start, config.seed)?;
     let laser = Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m, ..Default::default() });
     let mut noise_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x006e_6f69_7365);
     let mut robot = Robot::new(config.robot, start);
@@ -155,7 +162,7 @@ pub fn drive(
     for index in 0..ticks {
         let time_s = index as f64 * CONTROL_PERIOD_S;
         let pose = robot.pose();
-        laser.scan_noisy(&world.grid, &pose, &mut noise_rng, &mut ranges);
+        laser.scan_noisy(&world.grid, &robot.laser_pose(), &mut noise_rng, &mut ranges);
         let command = demonstrator.command(&ranges, &world.grid, &pose);
         let step = robot.step(&world.grid, command, CONTROL_PERIOD_S);
         if step.collided {
@@ -178,11 +185,12 @@ pub fn drive(
 /// The data set header of a simulated recording.
 pub fn header(world: &World, config: &RecordConfig, kind: DemonstratorKind) -> Header {
     let source = format!(
-        "sim demonstrator={} seed={} duration_s={} dynamics={}",
+        "sim demonstrator={} seed={} duration_s={} dynamics={} robot={}",
         kind.name(),
         config.seed,
         config.duration_s,
-        if config.robot.dynamics.is_some() { "on" } else { "off" }
+        if config.robot.dynamics.is_some() { "on" } else { "off" },
+        config.robot.body
     );
     let mut header =
         Header::new(world.name.clone(), SensorInfo::lms200(config.noise_sigma_m as f32), source, Some(config.seed));

@@ -1,20 +1,17 @@
 //! PNG pictures of a map with trajectories drawn over it.
 //!
 //! Free space is light and walls are dark. Each track is a polyline in its colour, with a green
-//! disc at its start, the robot's footprint (0.455 m x 0.381 m) and a heading arrow at its end,
+//! disc at its start, the robot's footprint (of [`RenderOptions::body`]) and a heading arrow at its end,
 //! and a red cross there if the run ended in a collision. A scale bar (1, 5, 10, ... m) sits in
 //! the lower-left corner.
 
+use crate::body::Body;
 use crate::grid::Grid;
 use crate::trajectory::TrajectoryPoint;
 use glam::DVec2;
 use image::{Rgb, RgbImage};
 use std::path::{Path, PathBuf};
 
-/// Length of the P3-DX footprint in metres (along the heading).
-const FOOTPRINT_LENGTH_M: f64 = 0.455;
-/// Width of the P3-DX footprint in metres.
-const FOOTPRINT_WIDTH_M: f64 = 0.381;
 /// Colour of the start marker.
 const START_COLOUR: [u8; 3] = [0, 170, 0];
 /// Colour of the collision cross.
@@ -42,6 +39,8 @@ pub struct RenderOptions {
     pub padding_colour: [u8; 3],
     /// Whether to draw the scale bar.
     pub scale_bar: bool,
+    /// The robot whose footprint marks the end of each track.
+    pub body: Body,
 }
 
 impl Default for RenderOptions {
@@ -55,6 +54,7 @@ impl Default for RenderOptions {
             wall_colour: [40, 40, 40],
             padding_colour: [190, 190, 190],
             scale_bar: true,
+            body: Body::default(),
         }
     }
 }
@@ -187,13 +187,8 @@ pub fn render_image(grid: &Grid, tracks: &[Track], options: &RenderOptions) -> R
         // Image y points down, so the heading turns the other way.
         let ahead = DVec2::new(last.pose.theta.cos(), -last.pose.theta.sin());
         let side = ahead.perp();
-        let (hl, hw) = (FOOTPRINT_LENGTH_M / 2.0 * ppm, FOOTPRINT_WIDTH_M / 2.0 * ppm);
-        let corners = [
-            centre + ahead * hl + side * hw,
-            centre + ahead * hl - side * hw,
-            centre - ahead * hl - side * hw,
-            centre - ahead * hl + side * hw,
-        ];
+        let hl = options.body.length_m() / 2.0 * ppm;
+        let corners = options.body.corners(&last.pose).map(|c| layout.to_pixel(c));
         fill_convex(&mut img, &corners, darker(track.colour));
         for k in 0..4 {
             draw_line(&mut img, corners[k], corners[(k + 1) % 4], 1, [0, 0, 0]);

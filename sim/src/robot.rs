@@ -1,17 +1,15 @@
-//! The Pioneer P3-DX: differential drive, a 0.455 m x 0.381 m footprint centred on the laser,
-//! integrated in sub-steps between 10 Hz control ticks. A collision is the footprint touching an
-//! occupied cell. Optional actuator dynamics (acceleration limits and command latency), off by
-//! default as in the paper's Stage simulation, make the simulated robot respond like a real one.
+//! The Pioneer P3-DX: differential drive about its wheel axle, with the footprint and laser
+//! mounting of its [`Body`] (ARIA's P3-DX by default), integrated in sub-steps between 10 Hz
+//! control ticks. A collision is the footprint touching an occupied cell. Optional actuator
+//! dynamics (acceleration limits and command latency), off by default as in the paper's Stage
+//! simulation, make the simulated robot respond like a real one.
 
+use crate::body::Body;
 use crate::geometry::{Pose, wrap_angle};
 use crate::grid::Grid;
 use glam::DVec2;
 use std::collections::VecDeque;
 
-/// Footprint length along the heading, in metres.
-pub const FOOTPRINT_LENGTH_M: f64 = 0.455;
-/// Footprint width across the heading, in metres.
-pub const FOOTPRINT_WIDTH_M: f64 = 0.381;
 /// Control period of the paper's simulation, in seconds.
 pub const CONTROL_PERIOD_S: f64 = 0.1;
 
@@ -56,10 +54,8 @@ impl Default for ActuatorDynamics {
 /// Settings of the simulated robot.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotConfig {
-    /// Footprint length along the heading, in metres.
-    pub footprint_length_m: f64,
-    /// Footprint width across the heading, in metres.
-    pub footprint_width_m: f64,
+    /// The footprint and laser mounting.
+    pub body: Body,
     /// Integration sub-steps per control tick.
     pub substeps: u32,
     /// Actuator dynamics; `None` means the robot follows each command at once, as in Stage.
@@ -68,12 +64,7 @@ pub struct RobotConfig {
 
 impl Default for RobotConfig {
     fn default() -> Self {
-        Self {
-            footprint_length_m: FOOTPRINT_LENGTH_M,
-            footprint_width_m: FOOTPRINT_WIDTH_M,
-            substeps: 10,
-            dynamics: None,
-        }
+        Self { body: Body::default(), substeps: 10, dynamics: None }
     }
 }
 
@@ -126,7 +117,12 @@ impl Robot {
 
     /// Whether the footprint at the current pose touches an occupied cell.
     pub fn in_collision(&self, grid: &Grid) -> bool {
-        footprint_collides(grid, &self.pose, self.config.footprint_length_m, self.config.footprint_width_m)
+        self.config.body.collides(grid, &self.pose)
+    }
+
+    /// Where the laser is now.
+    pub fn laser_pose(&self) -> Pose {
+        self.config.body.laser_pose(&self.pose)
     }
 
     /// Applies `command` for `dt` seconds (one control tick), integrating in sub-steps and
@@ -159,7 +155,7 @@ impl Robot {
                 },
             };
             let next = integrate(&self.pose, self.velocity, h);
-            if footprint_collides(grid, &next, self.config.footprint_length_m, self.config.footprint_width_m) {
+            if self.config.body.collides(grid, &next) {
                 self.collided = true;
                 self.velocity = VelocityCommand::STOP;
                 return StepOutcome { collided: true, distance_m: distance };
@@ -188,21 +184,24 @@ pub fn integrate(pose: &Pose, vel: VelocityCommand, h: f64) -> Pose {
     Pose::new(pose.x + r * (theta2.sin() - theta.sin()), pose.y - r * (theta2.cos() - theta.cos()), wrap_angle(theta2))
 }
 
-/// Whether holding `cmd` for `horizon_s` (and then stopping) keeps the footprint, enlarged by
-/// `margin_m` on every side, off every wall. A robot already inside the margin (a tight start
-/// pose) is judged by the footprint itself.
-pub fn command_is_safe(grid: &Grid, pose: &Pose, cmd: VelocityCommand, horizon_s: f64, margin_m: f64) -> bool {
-    let m = 2.0 * margin_m;
-    let (mut l, mut w) = (FOOTPRINT_LENGTH_M + m, FOOTPRINT_WIDTH_M + m);
-    if footprint_collides(grid, pose, l, w) {
-        (l, w) = (FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M);
-    }
+/// Whether holding `cmd` for `horizon_s` (and then stopping) keeps the footprint of `body`,
+/// enlarged by `margin_m` on every side, off every wall. A robot already inside the margin (a
+/// tight start pose) is judged by the footprint itself.
+pub fn command_is_safe(
+    grid: &Grid,
+    body: &Body,
+    pose: &Pose,
+    cmd: VelocityCommand,
+    horizon_s: f64,
+    margin_m: f64,
+) -> bool {
+    let margin = if body.collides_with_margin(grid, pose, margin_m) { 0.0 } else { margin_m };
     let steps = (horizon_s / CONTROL_PERIOD_S).ceil() as usize;
     let mut p = *pose;
     for _ in 0..steps {
         for _ in 0..2 {
             p = integrate(&p, cmd, CONTROL_PERIOD_S / 2.0);
-            if footprint_collides(grid, &p, l, w) {
+            if body.collides_with_margin(grid, &p, margin) {
                 return false;
             }
         }
@@ -263,10 +262,13 @@ mod tests {
         c.into_grid().unwrap()
     }
 
+    /// The paper's Stage footprint, a rectangle centred on the pose.
+    const STAGE: (f64, f64) = (0.455, 0.381);
+
     #[test]
     fn footprint_touches_wall_exactly_at_half_length() {
         let g = box_world();
-        let (l, w) = (FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M);
+        let (l, w) = STAGE;
         // Wall face at x = 2.0; facing it, the front is at x + l/2.
         assert!(!footprint_collides(&g, &Pose::new(2.0 - l / 2.0 - 0.005, 0.0, 0.0), l, w));
         assert!(footprint_collides(&g, &Pose::new(2.0 - l / 2.0 + 0.005, 0.0, 0.0), l, w));
@@ -289,7 +291,7 @@ mod tests {
             c.disc(DVec2::new(2.0 * a.cos(), 1.5 * a.sin()), 0.12, true);
         }
         let g = c.into_grid().unwrap();
-        let (l, w) = (FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M);
+        let (l, w) = STAGE;
         let mut disagreements = 0;
         for n in 0..2000 {
             let p =
@@ -321,7 +323,8 @@ mod tests {
         }
         let back = (std::f64::consts::TAU / 0.4) - ticks as f64 * CONTROL_PERIOD_S;
         assert!(r.pose().position().length() < 0.2 * back.abs() + 1e-6, "{:?}", r.pose());
-        // Straight into the wall: collides before the front passes x = 2.
+        // Straight into the wall: collides before the front, 0.210 m ahead of the axle, passes x = 2.
+        let front = Body::P3DX.length_front_m;
         let mut crashed = false;
         for _ in 0..200 {
             if r.step(&g, VelocityCommand::new(0.45, 0.0), CONTROL_PERIOD_S).collided {
@@ -330,8 +333,8 @@ mod tests {
             }
         }
         assert!(crashed && r.has_collided());
-        assert!(r.pose().x + FOOTPRINT_LENGTH_M / 2.0 <= 2.0 + 1e-9);
-        assert!(r.pose().x + FOOTPRINT_LENGTH_M / 2.0 > 2.0 - 0.45 * CONTROL_PERIOD_S / 10.0 - 0.011);
+        assert!(r.pose().x + front <= 2.0 + 1e-9);
+        assert!(r.pose().x + front > 2.0 - 0.45 * CONTROL_PERIOD_S / 10.0 - 0.011);
     }
 
     #[test]

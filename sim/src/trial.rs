@@ -219,7 +219,7 @@ pub fn run_trial(grid: &Grid, policy: &mut dyn Policy, config: &TrialConfig) -> 
     for tick in 0..ticks {
         let time_s = tick as f64 * CONTROL_PERIOD_S;
         newest = (newest + 1) % WINDOW;
-        laser.scan_noisy(grid, &robot.pose(), &mut noise_rng, &mut scans[newest]);
+        laser.scan_noisy(grid, &robot.laser_pose(), &mut noise_rng, &mut scans[newest]);
         present[newest] = match config.missing {
             MissingFrames::Random { probability } => !loss_rng.random_bool(probability.clamp(0.0, 1.0)),
             _ => true,
@@ -259,18 +259,24 @@ pub fn run_trial(grid: &Grid, policy: &mut dyn Policy, config: &TrialConfig) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::World;
+    use crate::{Body, World};
 
     #[test]
     fn straight_into_the_end_wall_collides_at_the_predicted_time() {
         let world = World::builtin("short").unwrap();
-        // From x = 0 facing +x at 0.4 m/s; the front reaches the wall at 6.5 m after
-        // (6.5 - 0.2275) / 0.4 = 15.68 s, so the collision shows in the tick ending at 15.7 s.
-        let mut policy = |_: &Observation<'_>| VelocityCommand::new(0.4, 0.0);
-        let out = run_trial(&world.grid, &mut policy, &TrialConfig::new(Pose::new(0.0, 0.0, 0.0)));
-        assert_eq!(out.end, TrialEnd::Collision);
-        assert!((out.time_s - 15.7).abs() < 1e-9, "{}", out.time_s);
-        assert!((out.distance_m - (6.5 - 0.2275)).abs() < 0.05);
+        // From x = 0 facing +x at 0.4 m/s; the P3-DX's front, 0.210 m ahead of its axle, reaches
+        // the wall at 6.5 m after (6.5 - 0.210) / 0.4 = 15.725 s, so the collision shows in the
+        // tick ending at 15.8 s. The paper's centred Stage body reaches it after
+        // (6.5 - 0.2275) / 0.4 = 15.68 s, in the tick ending at 15.7 s.
+        for (body, front, end_s) in [(Body::P3DX, 0.210, 15.8), (Body::STAGE, 0.2275, 15.7)] {
+            let mut policy = |_: &Observation<'_>| VelocityCommand::new(0.4, 0.0);
+            let mut config = TrialConfig::new(Pose::new(0.0, 0.0, 0.0));
+            config.robot.body = body;
+            let out = run_trial(&world.grid, &mut policy, &config);
+            assert_eq!(out.end, TrialEnd::Collision);
+            assert!((out.time_s - end_s).abs() < 1e-9, "{body}: {}", out.time_s);
+            assert!((out.distance_m - (6.5 - front)).abs() < 0.05, "{body}: {}", out.distance_m);
+        }
     }
 
     #[test]

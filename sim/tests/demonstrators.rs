@@ -188,3 +188,35 @@ fn reactive_demonstrator_drives_the_papers_complex_world_from_its_ten_poses() {
         assert!(summary.distance_m > 150.0, "from {start:?}: drove {} m in 600 s", summary.distance_m);
     }
 }
+
+#[test]
+fn reactive_demonstrator_drives_the_p3dx_through_a_passage_narrower_than_its_turning_circle() {
+    // Two rooms joined by a corridor 0.85 m wide: the P3-DX (0.425 m wide) fits, but turning on
+    // the spot sweeps a circle 0.74 m across plus the driver's margin, more than the corridor.
+    let mut canvas =
+        mmae_sim::canvas::Canvas::new(glam::DVec2::new(-6.5, -2.5), glam::DVec2::new(6.5, 2.5), 0.02, true);
+    canvas.rect(glam::DVec2::new(-6.0, -2.0), glam::DVec2::new(-3.0, 2.0), false);
+    canvas.rect(glam::DVec2::new(-3.1, -0.425), glam::DVec2::new(3.1, 0.425), false);
+    canvas.rect(glam::DVec2::new(3.0, -2.0), glam::DVec2::new(6.0, 2.0), false);
+    let world = World {
+        name: "passage".into(),
+        kind: mmae_sim::world::WorldKind::Map,
+        grid: canvas.into_grid().unwrap(),
+        start_poses: vec![],
+        source: None,
+    };
+    assert!(2.0 * (mmae_sim::Body::P3DX.turning_radius_m() + 0.1) > 0.85);
+    let config = RecordConfig {
+        duration_s: 60.0,
+        demonstrator: Some(DemonstratorKind::Reactive),
+        start: Some(mmae_sim::Pose::new(-4.5, 0.0, 0.0)),
+        ..Default::default()
+    };
+    let mut max_x = f64::MIN;
+    record::drive(&world, &config, |t| {
+        max_x = max_x.max(t.pose.x);
+        Ok(true)
+    })
+    .unwrap();
+    assert!(max_x > 3.5, "got no further than x = {max_x}");
+}

@@ -50,7 +50,10 @@ pub struct Args {
     /// Serve the P3-DX's ARCOS over TCP at this address (MobileSim uses 127.0.0.1:8101).
     #[arg(long, value_name = "ADDR")]
     arcos_tcp: Option<SocketAddr>,
-    /// Robot model whose conversion factors the emulated firmware uses.
+    /// Robot model (p3dx or p3dx-sh) whose conversion factors the emulated firmware uses and
+    /// whose body, as ARIA's parameter files give it, the simulated robot has: footprint 0.210 m
+    /// ahead of and 0.301 m behind the axle, 0.425 m wide, the laser 18 mm (p3dx) or 21 mm
+    /// (p3dx-sh) ahead of the axle.
     #[arg(long, default_value = "p3dx")]
     model: String,
     /// Laser range noise, standard deviation in metres.

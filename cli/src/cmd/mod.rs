@@ -27,3 +27,8 @@ pub fn parse_pose(s: &str) -> Result<mmae_sim::Pose, String> {
         _ => Err(format!("expected x,y,theta_degrees, got '{s}'")),
     }
 }
+
+/// Parses a robot model's name into its body (`p3dx`, `p3dx-sh`, `stage`).
+pub fn parse_body(s: &str) -> Result<mmae_sim::Body, String> {
+    s.parse()
+}

@@ -6,7 +6,7 @@ use mmae_sim::demonstrator::DemonstratorKind;
 use mmae_sim::record::{self, RecordConfig};
 use mmae_sim::robot::{ActuatorDynamics, RobotConfig};
 use mmae_sim::trajectory::{self, TrajectoryPoint};
-use mmae_sim::{Pose, World};
+use mmae_sim::{Body, Pose, World};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -34,7 +34,7 @@ pub struct Args {
     duration: Option<f64>,
     /// Record the running robot (or emulator) instead of a simulation: every scan on mmae/scan
     /// with the command the motor bridge was executing at that time (mmae/cmd_vel_executed).
-    #[arg(long, conflicts_with_all = ["world", "demonstrator", "dynamics", "start", "trajectory", "noise"])]
+    #[arg(long, conflicts_with_all = ["world", "demonstrator", "dynamics", "start", "trajectory", "noise", "robot"])]
     live: bool,
     /// With --live: prefix of the iceoryx2 service names.
     #[arg(long, requires = "live")]
@@ -55,6 +55,11 @@ pub struct Args {
     /// Simulate actuator dynamics (P3-DX accelerations, one tick of latency) as on a real robot.
     #[arg(long)]
     dynamics: bool,
+    /// The robot's body: p3dx (ARIA's P3-DX: footprint 0.210 m ahead of and 0.301 m behind the
+    /// axle, 0.425 m wide, laser 18 mm ahead of the axle), p3dx-sh (laser 21 mm ahead) or stage
+    /// (the paper's Stage robot: 0.455 m x 0.381 m centred on the axle, laser at the centre).
+    #[arg(long, default_value = "p3dx", value_parser = super::parse_body)]
+    robot: Body,
     /// Start pose as x,y,theta_degrees [default: the world's first starting pose].
     #[arg(long, value_parser = super::parse_pose, allow_hyphen_values = true)]
     start: Option<Pose>,
@@ -88,7 +93,11 @@ pub fn run(args: Args) -> Result<()> {
             Demonstrator::Reactive => DemonstratorKind::Reactive,
         }),
         noise_sigma_m: args.noise,
-        robot: RobotConfig { dynamics: args.dynamics.then(ActuatorDynamics::default), ..Default::default() },
+        robot: RobotConfig {
+            body: args.robot,
+            dynamics: args.dynamics.then(ActuatorDynamics::default),
+            ..Default::default()
+        },
         start: args.start,
     };
     if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -1,22 +1,35 @@
 //! The emulated robot's body in the simulated world: where it is, how it moved, what it hit.
 //!
-//! It drives the velocity the emulated firmware commands and never passes through a wall: a
+//! Its footprint and laser mounting are those of the robot model it emulates
+//! ([`body_of`]: ARIA's figures for the `p3dx` and `p3dx-sh`). It drives the velocity the
+//! emulated firmware commands and never passes through a wall: a
 //! step whose footprint would touch an occupied cell is not taken, the base stalls against
 //! the obstacle with its bumpers pressed (as a P3-DX does), and the contact counts as one
 //! collision until the base is free again. Unlike a time-to-collision trial, the emulator keeps
 //! running after a collision, so a client can back away.
 
+use crate::arcos::RobotModel;
+use mmae_sim::body::Body;
 use mmae_sim::geometry::Pose;
 use mmae_sim::grid::Grid;
-use mmae_sim::robot::{FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M, VelocityCommand, footprint_collides, integrate};
+use mmae_sim::robot::{VelocityCommand, integrate};
 
 /// Half the distance between the P3-DX's wheels (about 0.33 m), metres; only the wheel
 /// velocities the emulator reports use it.
 const HALF_TRACK_M: f64 = 0.165;
 
+/// The body of a robot model: its footprint and where its laser sits.
+pub fn body_of(model: RobotModel) -> Body {
+    match model {
+        RobotModel::P3dx => Body::P3DX,
+        RobotModel::P3dxSh => Body::P3DX_SH,
+    }
+}
+
 /// The simulated base.
 #[derive(Debug, Clone)]
 pub struct SimulatedBase {
+    body: Body,
     pose: Pose,
     velocity: VelocityCommand,
     in_contact: bool,
@@ -29,9 +42,10 @@ pub struct SimulatedBase {
 }
 
 impl SimulatedBase {
-    /// A base standing at `pose`.
-    pub fn new(pose: Pose) -> Self {
+    /// A base of `body` standing at `pose`.
+    pub fn new(body: Body, pose: Pose) -> Self {
         Self {
+            body,
             pose,
             velocity: VelocityCommand::STOP,
             in_contact: false,
@@ -49,7 +63,7 @@ impl SimulatedBase {
         let mut blocked = false;
         for _ in 0..substeps {
             let next = integrate(&self.pose, command, h);
-            if footprint_collides(grid, &next, FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M) {
+            if self.body.collides(grid, &next) {
                 blocked = true;
                 break;
             }
@@ -73,9 +87,19 @@ impl SimulatedBase {
         }
     }
 
-    /// The pose in the world's frame.
+    /// The pose in the world's frame (of the point midway between the wheels).
     pub fn pose(&self) -> Pose {
         self.pose
+    }
+
+    /// The pose of the laser in the world's frame.
+    pub fn laser_pose(&self) -> Pose {
+        self.body.laser_pose(&self.pose)
+    }
+
+    /// The footprint and laser mounting.
+    pub fn body(&self) -> &Body {
+        &self.body
     }
 
     /// The velocity the base has (zero while stalled against an obstacle).
@@ -120,7 +144,7 @@ mod tests {
     fn drives_and_stalls_at_a_wall_counting_one_collision() {
         let world = World::builtin("short").unwrap();
         let start = world.start_poses[0];
-        let mut base = SimulatedBase::new(start);
+        let mut base = SimulatedBase::new(Body::P3DX, start);
         // Straight ahead at 0.5 m/s for a while: the corridor's end wall stops it.
         let forward = VelocityCommand::new(0.5, 0.0);
         for i in 0..100 {
@@ -134,7 +158,7 @@ mod tests {
             assert_eq!(base.collisions(), 1);
             assert!(base.first_collision_s().is_some());
             assert_eq!(base.velocity(), VelocityCommand::STOP);
-            assert!(!footprint_collides(&world.grid, &base.pose(), FOOTPRINT_LENGTH_M, FOOTPRINT_WIDTH_M));
+            assert!(!base.body().collides(&world.grid, &base.pose()));
             // Backing away frees it.
             base.step(&world.grid, VelocityCommand::new(-0.2, 0.0), 0.5, 20.0);
             assert!(!base.in_contact());
@@ -144,8 +168,28 @@ mod tests {
     }
 
     #[test]
+    fn the_p3dx_tail_swings_into_a_wall_behind_it_when_it_turns_on_the_spot() {
+        let world = World::builtin("short").unwrap();
+        // The end wall is 0.35 m behind the axle: clear of the tail (0.301 m), not of the corner
+        // the tail sweeps turning on the spot (0.368 m). The paper's centred body turns freely.
+        let start = Pose::new(-6.5 + 0.35, 0.0, 0.0);
+        let mut base = SimulatedBase::new(body_of(RobotModel::P3dx), start);
+        let mut stage = SimulatedBase::new(Body::STAGE, start);
+        for i in 0..20 {
+            base.step(&world.grid, VelocityCommand::new(0.0, 0.8), 0.1, i as f64 * 0.1);
+            stage.step(&world.grid, VelocityCommand::new(0.0, 0.8), 0.1, i as f64 * 0.1);
+        }
+        assert_eq!((base.collisions(), stage.collisions()), (1, 0));
+        assert!(base.pose().theta > 0.1 && base.pose().theta < 0.8, "{:?}", base.pose());
+        // The laser sits 18 mm (p3dx) or 21 mm (p3dx-sh) ahead of the axle.
+        let sh = SimulatedBase::new(body_of(RobotModel::P3dxSh), start);
+        assert!((sh.laser_pose().x - start.x - 0.021).abs() < 1e-12);
+        assert!((base.laser_pose().x - base.pose().x - 0.018 * base.pose().theta.cos()).abs() < 1e-12);
+    }
+
+    #[test]
     fn wheel_velocities_of_a_turn_on_the_spot() {
-        let mut base = SimulatedBase::new(Pose::new(0.0, 0.0, 0.0));
+        let mut base = SimulatedBase::new(Body::P3DX, Pose::new(0.0, 0.0, 0.0));
         let grid = World::builtin("endless").unwrap().grid;
         let start = World::builtin("endless").unwrap().start_poses[0];
         base = SimulatedBase { pose: start, ..base };

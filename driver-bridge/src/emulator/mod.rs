@@ -54,7 +54,8 @@ pub struct EmulatorConfig {
     pub noise_sigma_m: f64,
     /// Seed of the laser noise and the line faults.
     pub seed: u64,
-    /// Robot model whose conversion factors the emulated firmware uses.
+    /// Robot model whose conversion factors the emulated firmware uses and whose body
+    /// (footprint about the axle, laser mounting) the simulated base has.
     pub model: RobotModel,
     /// Symlink to make to the LMS200's pty; `None`: no laser.
     pub lms_pty: Option<PathBuf>,
@@ -219,7 +220,7 @@ impl Emulator {
         };
         let laser = Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m.max(0.0), ..LaserConfig::default() });
         Ok(Emulator {
-            base: SimulatedBase::new(config.start),
+            base: SimulatedBase::new(base::body_of(config.model), config.start),
             world: config.world,
             laser,
             rng: ChaCha8Rng::seed_from_u64(config.seed),
@@ -409,8 +410,8 @@ impl Emulator {
             }
         }
         if device.scan_due(now_s) {
-            let pose = self.base.pose();
-            self.laser.scan_noisy(&self.world.grid, &pose, &mut self.rng, &mut self.ranges);
+            let laser = self.base.laser_pose();
+            self.laser.scan_noisy(&self.world.grid, &laser, &mut self.rng, &mut self.ranges);
             // The simulator reads "no return" as its maximum range; the LMS200 has a code for it.
             let max = self.laser.config().range_max_m as f32;
             for r in &mut self.ranges {

@@ -12,7 +12,7 @@ use indicatif::ProgressBar;
 use mmae_engine::{Mode, Precision};
 use mmae_sim::robot::ActuatorDynamics;
 use mmae_sim::trial::{TrialConfig, run_trial};
-use mmae_sim::{Grid, Pose};
+use mmae_sim::{Body, Grid, Pose};
 use mmae_weights::Model;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -39,6 +39,8 @@ pub struct Job<'a> {
     pub noise_sigma_m: f64,
     /// Simulate the P3-DX's actuator dynamics (acceleration limits, one tick of latency).
     pub dynamics: bool,
+    /// The robot's footprint and laser mounting.
+    pub body: Body,
     /// Simulated time after which the trial stops, in seconds.
     pub cap_s: f64,
     /// Start pose.
@@ -71,6 +73,7 @@ pub fn run_job(job: &Job<'_>, progress: &ProgressBar) -> Result<TrialRecord> {
     trial.seed = job.seed;
     trial.trajectory_stride = job.trajectory_stride;
     trial.robot.dynamics = job.dynamics.then(ActuatorDynamics::default);
+    trial.robot.body = job.body;
     let outcome = run_trial(job.grid, &mut driver, &trial);
     // A trial that ended early still counts as its whole cap on the bar.
     progress.inc(ticks_of(job.cap_s).saturating_sub(driver.reported()));

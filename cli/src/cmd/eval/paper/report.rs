@@ -371,7 +371,7 @@ pub(super) fn report_markdown(
     let _ = writeln!(
         md,
         "Written by `mmae eval paper` (sections {}, cap {} s, long run {} h, poses per world {}, seed {}, \
-         precision {}) with the weights in `{}`, after Sergeant et al., *Multimodal deep autoencoders for \
+         precision {}, robot {}) with the weights in `{}`, after Sergeant et al., *Multimodal deep autoencoders for \
          control of a mobile robot* (ACRA 2015). Wall time {:.0} s on {} threads. Every trial is \
          deterministic; `results.json` holds them all.\n",
         sections.join(","),
@@ -380,6 +380,7 @@ pub(super) fn report_markdown(
         if args.max_poses == 0 { "all".to_string() } else { args.max_poses.to_string() },
         args.seed,
         args.precision.precision().name(),
+        args.robot,
         weights.display(),
         wall_s,
         match args.threads {
@@ -446,6 +447,7 @@ pub(super) fn results_json(
             "max_poses": args.max_poses,
             "seed": args.seed,
             "precision": args.precision.precision().name(),
+            "robot": args.robot.name,
             "weights_dir": weights.display().to_string(),
             "success_after_s": SUCCESS_AFTER_S,
             "min_mean_speed_mps": MIN_MEAN_SPEED_MPS,
