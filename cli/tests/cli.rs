@@ -205,3 +205,22 @@ fn aria_map_worlds_are_shown_converted_and_driven_in() {
     let out = mmae(&["worlds", "convert", "room.map", "--out", "room.txt"], p);
     assert!(String::from_utf8_lossy(&out.stderr).contains(".yaml (map_server) or .map (ARIA)"));
 }
+
+#[test]
+fn building_world_is_generated_and_driven_in() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    let text = ok(&["worlds", "generate", "--style", "building", "--seed", "3", "--out", "b"], p);
+    assert!(text.contains("building:") && text.contains("10 starting poses"), "{text}");
+    assert!(p.join("b/world.png").is_file() && p.join("b/world.poses").is_file());
+    let again = ok(&["worlds", "generate", "--style", "building", "--seed", "3", "--out", "c"], p);
+    assert_eq!(std::fs::read(p.join("b/world.png")).unwrap(), std::fs::read(p.join("c/world.png")).unwrap());
+    assert_eq!(text.replace("b/", "c/"), again);
+    let text = ok(
+        &["record", "--world", "b/world.yaml", "--demonstrator", "reactive", "--duration", "30", "--out", "r.mmds"],
+        p,
+    );
+    assert!(text.contains("recorded 300 frames"), "{text}");
+    let text = ok(&["worlds", "generate", "--seed", "3", "--out", "n"], p);
+    assert!(text.contains("features"), "{text}");
+}

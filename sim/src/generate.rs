@@ -323,9 +323,15 @@ pub enum WriteError {
 /// Writes `dir/world.yaml`, `dir/world.png` and `dir/world.poses` and returns the YAML path, so
 /// that [`crate::World::load`] of it gets the grid and the start poses.
 pub fn write(world: &GeneratedWorld, dir: &Path) -> Result<PathBuf, WriteError> {
-    let yaml = mapserver::save(&world.grid, dir, "world")?;
+    write_map(&world.grid, &world.start_poses, dir)
+}
+
+/// Writes `dir/world.yaml`, `dir/world.png` and `dir/world.poses` for any grid and its poses
+/// and returns the YAML path.
+pub fn write_map(grid: &Grid, start_poses: &[Pose], dir: &Path) -> Result<PathBuf, WriteError> {
+    let yaml = mapserver::save(grid, dir, "world")?;
     let path = yaml.with_extension("poses");
-    std::fs::write(&path, poses::format(&world.start_poses)).map_err(|source| WriteError::Poses { path, source })?;
+    std::fs::write(&path, poses::format(start_poses)).map_err(|source| WriteError::Poses { path, source })?;
     Ok(yaml)
 }
 

@@ -4,8 +4,8 @@
 //! standing in for the Stage simulation of Sergeant et al. (ACRA 2015). It provides:
 //!
 //! - [`World`]s: ROS map_server maps ([`mapserver`]), ARIA `.map` files ([`ariamap`]), the
-//!   built-in corridors (`endless`, `short`, `long`, `curved`) and a generator of random complex
-//!   worlds ([`generate`]);
+//!   built-in corridors (`endless`, `short`, `long`, `curved`), a generator of random complex
+//!   worlds ([`generate`]) and one of office buildings drawn the way scanned maps are ([`building`]);
 //! - the [`Laser`] (181 beams over 180 degrees, exact ray casting against the grid, optional
 //!   Gaussian noise) and the [`Robot`] (differential drive, footprint collision, optional
 //!   actuator dynamics) with its [`Body`] (footprint about the axle and laser mounting of the
@@ -29,6 +29,7 @@
 
 pub mod ariamap;
 pub mod body;
+pub mod building;
 pub mod canvas;
 pub mod dataset;
 pub mod demonstrator;

@@ -4,6 +4,7 @@
 use anyhow::{Context, Result, bail};
 use mmae_sim::World;
 use mmae_sim::ariamap::{self, AriaMap, ObjectRole, RasterOptions};
+use mmae_sim::building::{self, BuildingConfig};
 use mmae_sim::generate::{self, GeneratorConfig};
 use mmae_sim::mapserver::{self, ImageFormat};
 use mmae_sim::world::{BUILTIN_WORLDS, is_aria_map};
@@ -19,8 +20,18 @@ pub struct Args {
 enum Action {
     /// List the built-in worlds (the default).
     List,
-    /// Write a random complex world as a map_server map (world.yaml, world.png) with its
-    /// starting poses (world.poses, one `x,y,theta_degrees` a line).
+    /// Write a random world as a map_server map (world.yaml, world.png) with its starting poses
+    /// (world.poses, one `x,y,theta_degrees` a line).
+    ///
+    /// Styles: `corridors` (the default): a network of corridors of varying width carved out of
+    /// solid rock, with corners, T- and Y-junctions, S-bends, open areas with pillars, obstacles
+    /// and doorways, clean walls; start poses on corridor centre lines. `building`: an office
+    /// building as a map made from laser scans shows it: corridors and rooms, walls as jagged
+    /// runs of points of varying thickness with holes and gaps (narrower than any robot, so it
+    /// cannot leave the building through them), doors open and closed, alcoves, pillars, desks
+    /// and cabinets as boxes against walls and mid-room, tables and chairs as clusters of leg
+    /// points; start poses in corridors, 0.7-1.5 m from the nearest wall, at least 5 m free
+    /// ahead.
     Generate {
         /// Seed of the generator; the same seed gives the same world.
         #[arg(long)]
@@ -28,6 +39,9 @@ enum Action {
         /// Folder to write the map into (created if missing).
         #[arg(long)]
         out: PathBuf,
+        /// What the world looks like.
+        #[arg(long, value_enum, default_value = "corridors")]
+        style: Style,
     },
     /// Describe one world: a built-in name, a map_server YAML file or an ARIA .map file (for
     /// which also its header, data and objects).
@@ -58,6 +72,15 @@ enum Action {
     },
 }
 
+/// The generator's styles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Style {
+    /// A network of clean corridors carved out of rock.
+    Corridors,
+    /// An office building drawn the way a scanned map draws it.
+    Building,
+}
+
 pub fn run(args: Args) -> Result<()> {
     match args.action.unwrap_or(Action::List) {
         Action::List => {
@@ -73,7 +96,33 @@ pub fn run(args: Args) -> Result<()> {
             );
             Ok(())
         }
-        Action::Generate { seed, out } => {
+        Action::Generate { seed, out, style: Style::Building } => {
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            let b = building::generate(seed, &BuildingConfig::default());
+            let yaml = generate::write_map(&b.grid, &b.start_poses, &out)
+                .with_context(|| format!("writing the world into {}", out.display()))?;
+            let (size, c) = (b.outline.size(), &b.contents);
+            println!(
+                "wrote {} (a {:.0} m x {:.0} m building: {} corridors, {} rooms, {} doors open and {} closed, {} \
+                 alcoves, {} pillars, {} desks and cabinets, {} tables and chairs, {} gaps in the walls; {} starting \
+                 poses)",
+                yaml.display(),
+                size.x,
+                size.y,
+                c.corridors.len(),
+                c.rooms.len(),
+                c.open_doors,
+                c.closed_doors,
+                c.alcoves,
+                c.pillars,
+                c.boxes,
+                c.leg_clusters,
+                c.gaps.len(),
+                b.start_poses.len()
+            );
+            Ok(())
+        }
+        Action::Generate { seed, out, style: Style::Corridors } => {
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             let world = generate::generate(seed, &GeneratorConfig::default());
             let yaml =
