@@ -1258,21 +1258,7 @@ impl<'a> Builder<'a> {
             return Vec::new();
         }
         let first = self.rng.random_range(0..candidates.len());
-        let mut chosen = vec![candidates[first]];
-        let mut nearest: Vec<f64> = candidates.iter().map(|c| c.distance_to(&candidates[first])).collect();
-        while chosen.len() < cfg.start_poses {
-            let (best, dist) =
-                nearest.iter().enumerate().fold((0, -1.0), |acc, (k, &d)| if d > acc.1 { (k, d) } else { acc });
-            if dist <= 0.0 {
-                break;
-            }
-            let pick = candidates[best];
-            chosen.push(pick);
-            for (n, c) in nearest.iter_mut().zip(&candidates) {
-                *n = n.min(c.distance_to(&pick));
-            }
-        }
-        chosen
+        poses::spread(&candidates, first, cfg.start_poses)
     }
 }
 

@@ -25,6 +25,30 @@ pub fn paper_complex_poses() -> Vec<Pose> {
     PAPER_COMPLEX_POSES.iter().map(|&(x, y, deg)| Pose::from_degrees(x, y, deg)).collect()
 }
 
+/// Up to `count` of `candidates` spread out by farthest-point sampling from `candidates[first]`:
+/// each next pose is the candidate farthest from all chosen so far (positions only).
+pub fn spread(candidates: &[Pose], first: usize, count: usize) -> Vec<Pose> {
+    let Some(&start) = candidates.get(first) else { return Vec::new() };
+    if count == 0 {
+        return Vec::new();
+    }
+    let mut chosen = vec![start];
+    let mut nearest: Vec<f64> = candidates.iter().map(|c| c.distance_to(&start)).collect();
+    while chosen.len() < count {
+        let (best, dist) =
+            nearest.iter().enumerate().fold((0, -1.0), |acc, (k, &d)| if d > acc.1 { (k, d) } else { acc });
+        if dist <= 0.0 {
+            break;
+        }
+        let pick = candidates[best];
+        chosen.push(pick);
+        for (n, c) in nearest.iter_mut().zip(candidates) {
+            *n = n.min(c.distance_to(&pick));
+        }
+    }
+    chosen
+}
+
 /// Errors reading a pose list.
 #[derive(Debug, thiserror::Error)]
 pub enum PosesError {

@@ -91,19 +91,5 @@ pub(super) fn choose(grid: &Grid, corridors: &[Rect], count: usize, rng: &mut Ch
         return Vec::new();
     }
     let first = rng.random_range(0..candidates.len());
-    let mut chosen = vec![candidates[first]];
-    let mut nearest: Vec<f64> = candidates.iter().map(|c| c.distance_to(&candidates[first])).collect();
-    while chosen.len() < count {
-        let (best, dist) =
-            nearest.iter().enumerate().fold((0, -1.0), |acc, (k, &d)| if d > acc.1 { (k, d) } else { acc });
-        if dist <= 0.0 {
-            break;
-        }
-        let pick = candidates[best];
-        chosen.push(pick);
-        for (n, c) in nearest.iter_mut().zip(&candidates) {
-            *n = n.min(c.distance_to(&pick));
-        }
-    }
-    chosen
+    crate::poses::spread(&candidates, first, count)
 }
