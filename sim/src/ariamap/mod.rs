@@ -32,7 +32,7 @@
 //! line: no `2D-Map` intro, a point or line that is not numbers, a count that disagrees, a used
 //! object whose numbers are not numbers.
 //!
-//! [`AriaMap::rasterise`] draws the map into a [`Grid`] at 0.05 m ([`DEFAULT_RESOLUTION_M`],
+//! [`AriaMap::rasterise`] draws the map into a [`Grid`](crate::Grid) at 0.05 m ([`DEFAULT_RESOLUTION_M`],
 //! configurable), extending 1 m beyond its contents; outside the grid counts as occupied, as for
 //! every world. [`write`] turns any grid back into a map MobileSim loads.
 
