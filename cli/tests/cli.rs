@@ -4,8 +4,7 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn mmae(args: &[&str], dir: &Path) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_mmae")).args(args).current_dir(dir).output().expect("mmae runs");
-    out
+    Command::new(env!("CARGO_BIN_EXE_mmae")).args(args).current_dir(dir).output().expect("mmae runs")
 }
 
 fn ok(args: &[&str], dir: &Path) -> String {

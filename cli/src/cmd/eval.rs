@@ -15,7 +15,7 @@ mod trial;
 use anyhow::{Context, Result, bail};
 use missing::{Missing, MissingIn};
 use mmae_engine::{Mode, Precision};
-use mmae_sim::{Body, Pose, World};
+use mmae_sim::{Pose, World};
 use runner::{Job, run_all, total_ticks, trial_seed};
 use std::path::{Path, PathBuf};
 use table::Table;
@@ -142,11 +142,9 @@ struct SingleArgs {
     /// controller that flips its turns zig-zags.
     #[arg(long)]
     dynamics: bool,
-    /// The robot's body: p3dx (ARIA's P3-DX: footprint 0.210 m ahead of and 0.301 m behind the
-    /// axle, 0.425 m wide, laser 18 mm ahead of the axle), p3dx-sh (laser 21 mm ahead) or stage
-    /// (the paper's Stage robot: 0.455 m x 0.381 m centred on the axle, laser at the centre).
-    #[arg(long, default_value = "p3dx", value_parser = crate::cmd::parse_body)]
-    robot: Body,
+    /// The robot's body: its footprint about the axle and where its laser sits.
+    #[arg(long, value_enum, default_value = "p3dx")]
+    robot: crate::cmd::RobotArg,
     /// Simulated seconds after which a trial stops.
     #[arg(long, default_value_t = 600.0)]
     cap: f64,
@@ -221,7 +219,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             dropout_policy,
             noise_sigma_m: args.noise,
             dynamics: args.dynamics,
-            body: args.robot,
+            body: args.robot.body(),
             cap_s: args.cap,
             start,
             seed: trial_seed(args.seed, k),
@@ -253,7 +251,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             "confidence_threshold": args.confidence,
             "noise_sigma_m": args.noise,
             "dynamics": args.dynamics,
-            "robot": args.robot.name,
+            "robot": args.robot.body().name,
             "missing": missing.label(),
             "dropout_policy": dropout_policy,
             "cap_s": args.cap,
@@ -269,7 +267,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
         "{} in {}, robot {}, {} ({}), noise {} m, missing {}, {}{}, cap {} s",
         mode.label(),
         world.name,
-        args.robot,
+        args.robot.body(),
         weights.display(),
         args.precision.precision().name(),
         args.noise,

@@ -28,7 +28,25 @@ pub fn parse_pose(s: &str) -> Result<mmae_sim::Pose, String> {
     }
 }
 
-/// Parses a robot model's name into its body (`p3dx`, `p3dx-sh`, `stage`).
-pub fn parse_body(s: &str) -> Result<mmae_sim::Body, String> {
-    s.parse()
+/// The robot whose body (footprint about the axle, laser mounting) a simulation uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RobotArg {
+    /// ARIA's P3-DX: footprint 0.210 m ahead of and 0.301 m behind the axle, 0.425 m wide, the
+    /// laser 18 mm ahead of the axle.
+    P3dx,
+    /// ARIA's P3-DX with the SH controller: as p3dx, the laser 21 mm ahead of the axle.
+    P3dxSh,
+    /// The paper's Stage robot: 0.455 m x 0.381 m centred on the axle, the laser at the centre.
+    Stage,
+}
+
+impl RobotArg {
+    /// Its body.
+    pub fn body(self) -> mmae_sim::Body {
+        match self {
+            Self::P3dx => mmae_sim::Body::P3DX,
+            Self::P3dxSh => mmae_sim::Body::P3DX_SH,
+            Self::Stage => mmae_sim::Body::STAGE,
+        }
+    }
 }

@@ -6,7 +6,7 @@ use mmae_sim::demonstrator::DemonstratorKind;
 use mmae_sim::record::{self, RecordConfig};
 use mmae_sim::robot::{ActuatorDynamics, RobotConfig};
 use mmae_sim::trajectory::{self, TrajectoryPoint};
-use mmae_sim::{Body, Pose, World};
+use mmae_sim::{Pose, World};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -55,11 +55,9 @@ pub struct Args {
     /// Simulate actuator dynamics (P3-DX accelerations, one tick of latency) as on a real robot.
     #[arg(long)]
     dynamics: bool,
-    /// The robot's body: p3dx (ARIA's P3-DX: footprint 0.210 m ahead of and 0.301 m behind the
-    /// axle, 0.425 m wide, laser 18 mm ahead of the axle), p3dx-sh (laser 21 mm ahead) or stage
-    /// (the paper's Stage robot: 0.455 m x 0.381 m centred on the axle, laser at the centre).
-    #[arg(long, default_value = "p3dx", value_parser = super::parse_body)]
-    robot: Body,
+    /// The robot's body: its footprint about the axle and where its laser sits.
+    #[arg(long, value_enum, default_value = "p3dx")]
+    robot: super::RobotArg,
     /// Start pose as x,y,theta_degrees [default: the world's first starting pose].
     #[arg(long, value_parser = super::parse_pose, allow_hyphen_values = true)]
     start: Option<Pose>,
@@ -94,7 +92,7 @@ pub fn run(args: Args) -> Result<()> {
         }),
         noise_sigma_m: args.noise,
         robot: RobotConfig {
-            body: args.robot,
+            body: args.robot.body(),
             dynamics: args.dynamics.then(ActuatorDynamics::default),
             ..Default::default()
         },

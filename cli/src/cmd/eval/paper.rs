@@ -90,11 +90,10 @@ pub struct Args {
     /// Number format of the engine's weights.
     #[arg(long, value_enum, default_value = "f32")]
     precision: PrecisionArg,
-    /// The robot's body [default: stage, the paper's Stage robot (0.455 m x 0.381 m centred on
-    /// the axle, laser at the centre), so that the tables compare with the paper's; p3dx or
-    /// p3dx-sh for ARIA's P3-DX].
-    #[arg(long, default_value = "stage", value_parser = crate::cmd::parse_body)]
-    robot: mmae_sim::Body,
+    /// The robot's body: its footprint about the axle and where its laser sits (the paper's
+    /// Stage robot by default, so that the tables compare with the paper's).
+    #[arg(long, value_enum, default_value = "stage")]
+    robot: crate::cmd::RobotArg,
     /// Threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -291,7 +290,7 @@ pub fn run(args: Args) -> Result<()> {
                 dropout_policy: s.dropout_policy,
                 noise_sigma_m: s.noise_sigma_m,
                 dynamics: s.lever.as_ref().is_some_and(|l| l.dynamics),
-                body: args.robot,
+                body: args.robot.body(),
                 cap_s: s.cap_s,
                 start,
                 seed: trial_seed(args.seed, k),

@@ -380,7 +380,7 @@ pub(super) fn report_markdown(
         if args.max_poses == 0 { "all".to_string() } else { args.max_poses.to_string() },
         args.seed,
         args.precision.precision().name(),
-        args.robot,
+        args.robot.body(),
         weights.display(),
         wall_s,
         match args.threads {
@@ -447,7 +447,7 @@ pub(super) fn results_json(
             "max_poses": args.max_poses,
             "seed": args.seed,
             "precision": args.precision.precision().name(),
-            "robot": args.robot.name,
+            "robot": args.robot.body().name,
             "weights_dir": weights.display().to_string(),
             "success_after_s": SUCCESS_AFTER_S,
             "min_mean_speed_mps": MIN_MEAN_SPEED_MPS,
