@@ -3,11 +3,13 @@
 //! A deterministic, faster-than-real-time simulator of a Pioneer P3-DX with a SICK LMS200 laser,
 //! standing in for the Stage simulation of Sergeant et al. (ACRA 2015). It provides:
 //!
-//! - [`World`]s: ROS map_server maps ([`mapserver`]), the built-in corridors (`endless`, `short`,
-//!   `long`, `curved`) and a generator of random complex worlds ([`generate`]);
+//! - [`World`]s: ROS map_server maps ([`mapserver`]), ARIA `.map` files ([`ariamap`]), the
+//!   built-in corridors (`endless`, `short`, `long`, `curved`), a generator of random complex
+//!   worlds ([`generate`]) and one of office buildings drawn the way scanned maps are ([`building`]);
 //! - the [`Laser`] (181 beams over 180 degrees, exact ray casting against the grid, optional
 //!   Gaussian noise) and the [`Robot`] (differential drive, footprint collision, optional
-//!   actuator dynamics);
+//!   actuator dynamics) with its [`Body`] (footprint about the axle and laser mounting of the
+//!   P3-DX as ARIA gives them, or the paper's Stage body);
 //! - [`Demonstrator`]s that drive like a teleoperator or a local planner, to record
 //!   [`dataset`]s of scans and commands;
 //! - time-to-collision [`trial`]s for any [`Policy`].
@@ -25,6 +27,9 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod ariamap;
+pub mod body;
+pub mod building;
 pub mod canvas;
 pub mod dataset;
 pub mod demonstrator;
@@ -44,6 +49,7 @@ pub mod trajectory;
 pub mod trial;
 pub mod world;
 
+pub use body::Body;
 pub use demonstrator::Demonstrator;
 pub use geometry::Pose;
 pub use grid::Grid;

@@ -107,7 +107,7 @@ enum OnOff {
 
 #[derive(Debug, clap::Args)]
 struct SingleArgs {
-    /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    /// World: a built-in name (see `mmae worlds`), a map_server YAML file or an ARIA .map file.
     #[arg(long, required = true)]
     world: Option<String>,
     /// Start poses, one `x,y,theta_degrees` a line (metres in the map's frame) [default: the
@@ -142,6 +142,9 @@ struct SingleArgs {
     /// controller that flips its turns zig-zags.
     #[arg(long)]
     dynamics: bool,
+    /// The robot's body: its footprint about the axle and where its laser sits.
+    #[arg(long, value_enum, default_value = "p3dx")]
+    robot: crate::cmd::RobotArg,
     /// Simulated seconds after which a trial stops.
     #[arg(long, default_value_t = 600.0)]
     cap: f64,
@@ -216,6 +219,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             dropout_policy,
             noise_sigma_m: args.noise,
             dynamics: args.dynamics,
+            body: args.robot.body(),
             cap_s: args.cap,
             start,
             seed: trial_seed(args.seed, k),
@@ -247,6 +251,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             "confidence_threshold": args.confidence,
             "noise_sigma_m": args.noise,
             "dynamics": args.dynamics,
+            "robot": args.robot.body().name,
             "missing": missing.label(),
             "dropout_policy": dropout_policy,
             "cap_s": args.cap,
@@ -259,9 +264,10 @@ fn run_single(args: SingleArgs) -> Result<()> {
         return Ok(());
     }
     println!(
-        "{} in {}, {} ({}), noise {} m, missing {}, {}{}, cap {} s",
+        "{} in {}, robot {}, {} ({}), noise {} m, missing {}, {}{}, cap {} s",
         mode.label(),
         world.name,
+        args.robot.body(),
         weights.display(),
         args.precision.precision().name(),
         args.noise,

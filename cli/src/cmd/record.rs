@@ -26,7 +26,7 @@ enum Demonstrator {
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// World: a built-in name (see `mmae worlds`) or a map_server YAML file.
+    /// World: a built-in name (see `mmae worlds`), a map_server YAML file or an ARIA .map file.
     #[arg(long, required_unless_present = "live")]
     world: Option<String>,
     /// Duration in seconds [default: 3600 simulated; with --live, until Ctrl-C or SIGTERM].
@@ -34,7 +34,7 @@ pub struct Args {
     duration: Option<f64>,
     /// Record the running robot (or emulator) instead of a simulation: every scan on mmae/scan
     /// with the command the motor bridge was executing at that time (mmae/cmd_vel_executed).
-    #[arg(long, conflicts_with_all = ["world", "demonstrator", "dynamics", "start", "trajectory", "noise"])]
+    #[arg(long, conflicts_with_all = ["world", "demonstrator", "dynamics", "start", "trajectory", "noise", "robot"])]
     live: bool,
     /// With --live: prefix of the iceoryx2 service names.
     #[arg(long, requires = "live")]
@@ -60,6 +60,9 @@ pub struct Args {
     /// Simulate actuator dynamics (P3-DX accelerations, one tick of latency) as on a real robot.
     #[arg(long)]
     dynamics: bool,
+    /// The robot's body: its footprint about the axle and where its laser sits.
+    #[arg(long, value_enum, default_value = "p3dx")]
+    robot: super::RobotArg,
     /// Start pose as x,y,theta_degrees [default: the world's first starting pose].
     #[arg(long, value_parser = super::parse_pose, allow_hyphen_values = true)]
     start: Option<Pose>,
@@ -102,7 +105,11 @@ pub fn run(args: Args) -> Result<()> {
             Demonstrator::Reactive => DemonstratorKind::Reactive,
         }),
         noise_sigma_m: args.noise,
-        robot: RobotConfig { dynamics: args.dynamics.then(ActuatorDynamics::default), ..Default::default() },
+        robot: RobotConfig {
+            body: args.robot.body(),
+            dynamics: args.dynamics.then(ActuatorDynamics::default),
+            ..Default::default()
+        },
         start: args.start,
     };
     if let Some(dir) = out_path.parent().filter(|d| !d.as_os_str().is_empty()) {

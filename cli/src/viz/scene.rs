@@ -9,6 +9,7 @@ use foxglove::messages::{
     Color, CubePrimitive, FrameTransform, Grid, LaserScan, PackedElementField, Pose, PoseInFrame, PosesInFrame,
     Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector2, Vector3, packed_element_field::NumericType,
 };
+use mmae_sim::body::Body;
 use mmae_sim::grid::Grid as OccupancyGrid;
 
 /// The map frame: the emulator's world.
@@ -64,10 +65,10 @@ impl From<mmae_sim::Pose> for Pose2 {
 pub struct LaserMount(pub Pose2);
 
 impl Default for LaserMount {
-    /// The centre of the footprint, facing forward: where the simulator and the emulator put the
-    /// LMS200 (their scans are taken from the footprint's centre).
+    /// Where the P3-DX carries its LMS200, as the simulator and the emulator do: ahead of the
+    /// wheel axle (`base_link`) by ARIA's LaserX, facing forward.
     fn default() -> Self {
-        Self(Pose2::new(0.0, 0.0, 0.0))
+        Self(Pose2::new(Body::P3DX.laser_ahead_m, 0.0, 0.0))
     }
 }
 
@@ -146,21 +147,20 @@ pub fn ipc_scan(scan: &mmae_ipc::LaserScan, unix_ns: u64) -> LaserScan {
     laser_scan(scan.angle_min_rad, scan.angle_increment_rad, &scan.ranges_m, unix_ns)
 }
 
-/// The P3-DX's footprint as a box on `base_link`, drawn with it wherever the base goes.
+/// The P3-DX's footprint as a box on `base_link` (the wheel axle, well forward of the box's
+/// centre: ARIA's RobotLengthFront and RobotLengthRear), drawn with it wherever the base goes.
 pub fn footprint(unix_ns: u64) -> SceneUpdate {
+    let b = Body::P3DX;
+    let centre_x = (b.length_front_m - b.length_rear_m) / 2.0;
     let body = CubePrimitive {
-        pose: Some(pose(&Pose2::new(0.0, 0.0, 0.0), BODY_HEIGHT_M / 2.0)),
-        size: Some(Vector3 {
-            x: mmae_sim::robot::FOOTPRINT_LENGTH_M,
-            y: mmae_sim::robot::FOOTPRINT_WIDTH_M,
-            z: BODY_HEIGHT_M,
-        }),
+        pose: Some(pose(&Pose2::new(centre_x, 0.0, 0.0), BODY_HEIGHT_M / 2.0)),
+        size: Some(Vector3 { x: b.length_m(), y: b.width_m, z: BODY_HEIGHT_M }),
         color: Some(Color { r: 0.85, g: 0.15, b: 0.1, a: 0.6 }),
     };
     // A short bar on the front edge shows which way the robot faces.
     let nose = CubePrimitive {
-        pose: Some(pose(&Pose2::new(mmae_sim::robot::FOOTPRINT_LENGTH_M / 2.0 - 0.02, 0.0, 0.0), BODY_HEIGHT_M + 0.01)),
-        size: Some(Vector3 { x: 0.04, y: mmae_sim::robot::FOOTPRINT_WIDTH_M * 0.6, z: 0.02 }),
+        pose: Some(pose(&Pose2::new(b.length_front_m - 0.02, 0.0, 0.0), BODY_HEIGHT_M + 0.01)),
+        size: Some(Vector3 { x: 0.04, y: b.width_m * 0.6, z: 0.02 }),
         color: Some(Color { r: 1.0, g: 1.0, b: 1.0, a: 0.9 }),
     };
     SceneUpdate {
