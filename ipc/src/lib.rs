@@ -135,7 +135,7 @@ pub use flags::{FlagsDisplay, cmd_flags, odom_flags, scan_flags, status_flags, t
 pub use ground_truth::GroundTruth;
 pub use node::{NodeError, create_node};
 pub use odom::Odometry;
-pub use scan::{LaserScan, ScanError};
+pub use scan::{Beam, LaserScan, ScanError};
 pub use services::{Qos, Services, ServicesError, TopicNames};
 pub use status::{LifecycleState, NodeStatus};
 pub use topic::{

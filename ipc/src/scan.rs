@@ -12,17 +12,24 @@ use crate::flags::scan_flags;
 /// (x forward, y left, angles counter-clockwise from x), so beam 0 looks right, beam 90 straight
 /// ahead and beam 180 left.
 ///
-/// # Invalid beams
+/// # What a beam's value means
 ///
-/// A beam is *valid* when its range is finite and within `0.0..=range_max_m`. Anything else is
-/// invalid and counted in [`invalid_beams`](Self::invalid_beams):
+/// One meaning for each value, decided in one place, [`classify`](Self::classify) ([`Beam`]):
 ///
-/// - `f32::INFINITY`: no return, the target is beyond the measuring range;
-/// - NaN: no usable measurement (dazzle, device error code, beam not filled in).
+/// - a finite range within `0.0..=range_max_m`: [`Beam::Range`], a measured distance;
+/// - `f32::INFINITY`: [`Beam::NoReturn`], nothing within the measuring range along the beam
+///   (the LMS200's "beyond range" value). It is a reading of free space at least `range_max_m`
+///   deep, not a fault: a consumer may read it as its own maximum range (the controller does,
+///   as its model was trained on a simulator that reports its maximum range for no return);
+/// - anything else (NaN for dazzle, a device error code or a beam not filled in;
+///   `-INFINITY`; a finite value outside `0.0..=range_max_m`): [`Beam::NoMeasurement`], nothing
+///   is known along the beam. [`validate`](Self::validate) refuses a negative finite range.
 ///
-/// The driver never clamps or invents a value; the consumer decides how to clean invalid beams
-/// (the controller, for one, maps them to its trained maximum range). [`recount_invalid`]
-/// keeps `invalid_beams` and [`scan_flags::INVALID_BEAMS_PRESENT`] in step with the ranges.
+/// Neither kind without a range is a measured distance, so both are counted in
+/// [`invalid_beams`](Self::invalid_beams) and flagged by [`scan_flags::INVALID_BEAMS_PRESENT`];
+/// [`count_no_measurement`](Self::count_no_measurement) counts the second kind alone. The driver
+/// never clamps or invents a value; [`recount_invalid`] keeps `invalid_beams` and the flag in
+/// step with the ranges.
 ///
 /// Layout: 760 bytes, alignment 8, no implicit padding; `struct mmae_laser_scan` in
 /// `include/mmae_ipc.h` is the same.
@@ -42,11 +49,11 @@ pub struct LaserScan {
     pub angle_increment_rad: f32,
     /// Largest range the sensor measures in its current mode, metres.
     pub range_max_m: f32,
-    /// Ranges in metres, beam 0 first; invalid beams are `INFINITY` or NaN (see above).
+    /// Ranges in metres, beam 0 first; `INFINITY` is no return, NaN no measurement (see above).
     pub ranges_m: [f32; LaserScan::BEAMS],
     /// Bit set of [`scan_flags`].
     pub flags: u32,
-    /// Number of invalid beams in `ranges_m`.
+    /// Number of beams in `ranges_m` without a measured range (no return or no measurement).
     pub invalid_beams: u16,
     /// Explicit padding, always zero.
     pub _pad: u16,
@@ -91,15 +98,33 @@ impl LaserScan {
         (index < Self::BEAMS).then_some(self.angle_min_rad + index as f32 * self.angle_increment_rad)
     }
 
-    /// Whether a range is a valid measurement for this scan's `range_max_m`.
-    pub fn is_valid_range(&self, range_m: f32) -> bool {
-        range_m.is_finite() && (0.0..=self.range_max_m).contains(&range_m)
+    /// What the value `range_m` of a beam of this scan means (see [What a beam's value
+    /// means](Self#what-a-beams-value-means)).
+    pub fn classify(&self, range_m: f32) -> Beam {
+        if range_m.is_finite() && (0.0..=self.range_max_m).contains(&range_m) {
+            Beam::Range(range_m)
+        } else if range_m == f32::INFINITY {
+            Beam::NoReturn
+        } else {
+            Beam::NoMeasurement
+        }
     }
 
-    /// Counts the invalid beams.
+    /// Whether a range is a measured distance for this scan's `range_max_m` ([`Beam::Range`]).
+    pub fn is_valid_range(&self, range_m: f32) -> bool {
+        matches!(self.classify(range_m), Beam::Range(_))
+    }
+
+    /// Counts the beams without a measured range (no return or no measurement).
     pub fn count_invalid(&self) -> u16 {
         // At most 181, so the count always fits.
         self.ranges_m.iter().filter(|&&r| !self.is_valid_range(r)).count() as u16
+    }
+
+    /// Counts the beams with no measurement ([`Beam::NoMeasurement`]), leaving out those with
+    /// no return.
+    pub fn count_no_measurement(&self) -> u16 {
+        self.ranges_m.iter().filter(|&&r| self.classify(r) == Beam::NoMeasurement).count() as u16
     }
 
     /// Sets `invalid_beams` and [`scan_flags::INVALID_BEAMS_PRESENT`] from the ranges; returns
@@ -152,6 +177,19 @@ impl LaserScan {
     pub fn as_bytes(&self) -> &[u8] {
         crate::bytes_of(self)
     }
+}
+
+/// What the value of one beam means; [`LaserScan::classify`] decides it, the one place that does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Beam {
+    /// A measured distance, metres, within `0.0..=range_max_m`.
+    Range(f32),
+    /// `f32::INFINITY`: no return, nothing within the measuring range along the beam; free
+    /// space at least `range_max_m` deep, which a consumer may read as its maximum range.
+    NoReturn,
+    /// NaN, `-INFINITY` or a finite value outside `0.0..=range_max_m`: nothing is known along
+    /// the beam.
+    NoMeasurement,
 }
 
 /// What [`LaserScan::validate`] found wrong, naming the field.
@@ -246,6 +284,23 @@ mod tests {
         assert_eq!(scan.recount_invalid(), 3);
         assert_ne!(scan.flags & scan_flags::INVALID_BEAMS_PRESENT, 0);
         scan.validate().unwrap();
+    }
+
+    #[test]
+    fn each_value_has_one_meaning() {
+        let scan = filled();
+        assert_eq!(scan.classify(2.5), Beam::Range(2.5));
+        assert_eq!(scan.classify(0.0), Beam::Range(0.0));
+        assert_eq!(scan.classify(8.0), Beam::Range(8.0));
+        assert_eq!(scan.classify(f32::INFINITY), Beam::NoReturn);
+        for v in [f32::NAN, f32::NEG_INFINITY, 8.5, -0.5] {
+            assert_eq!(scan.classify(v), Beam::NoMeasurement, "{v}");
+        }
+        let mut scan = filled();
+        scan.ranges_m[3] = f32::INFINITY;
+        scan.ranges_m[4] = f32::NAN;
+        scan.ranges_m[5] = 8.5;
+        assert_eq!((scan.count_invalid(), scan.count_no_measurement()), (3, 2));
     }
 
     #[test]

@@ -9,8 +9,8 @@ use crate::link::Endpoint;
 use crate::lms200::Units;
 use anyhow::{Context, Result};
 use clap::Parser;
+use mmae_ipc::daemon::Notifier;
 use mmae_ipc::{MonotonicClock, daemon};
-use sd_notify::NotifyState;
 
 /// Drives a SICK LMS200 laser scanner over its serial line and publishes every scan (181 ranges
 /// over 180 degrees, in metres) on iceoryx2, stamped with CLOCK_MONOTONIC.
@@ -23,8 +23,8 @@ use sd_notify::NotifyState;
 ///
 /// With --replay it publishes a recorded data set (.mmds) at real time instead.
 ///
-/// Under systemd (Type=notify) it reports READY=1 once iceoryx2 is up, WATCHDOG=1 while it
-/// runs and STATUS= once a second; SIGTERM stops continuous output and exits 0.
+/// Under systemd (Type=notify) it reports READY=1 once iceoryx2 is up, WATCHDOG=1 at most every
+/// 250 ms while it runs and STATUS= once a second; SIGTERM stops continuous output and exits 0.
 #[derive(Debug, Parser)]
 #[command(name = "mmae-laser-driver", version)]
 struct Args {
@@ -103,8 +103,11 @@ fn run(args: Args) -> Result<()> {
     let stop = daemon::stop_on_signals()?;
 
     let services = daemon::services(&config.service_prefix).context("the service prefix")?;
-    let outputs = IpcOutputs::open(&services).map_err(anyhow::Error::msg).context("opening the iceoryx2 services")?;
-    let _ = sd_notify::notify(&[NotifyState::Ready, NotifyState::Status("running, looking for the scanner")]);
+    // NOTIFY_SOCKET is read once, here; the outputs ping through the socket this opens.
+    let mut outputs = IpcOutputs::open(&services, Notifier::from_env())
+        .map_err(anyhow::Error::msg)
+        .context("opening the iceoryx2 services")?;
+    outputs.notifier_mut().ready("running, looking for the scanner");
 
     if let Some(path) = &args.replay {
         let status_period = Duration::from_secs_f64(config.status_period_s);
@@ -119,6 +122,7 @@ fn run(args: Args) -> Result<()> {
         let mut driver = LaserDriver::new(config, connector, outputs, MonotonicClock, stop)?;
         driver.run();
     }
-    let _ = sd_notify::notify(&[NotifyState::Stopping, NotifyState::Status("stopped")]);
+    // The outputs went with the driver; a last message on a socket of its own.
+    Notifier::from_env().stopping("stopped");
     Ok(())
 }
