@@ -6,15 +6,13 @@
 use crate::clock::MonotonicClock;
 use crate::config::ControllerConfig;
 use crate::core::ControllerCore;
-use crate::daemon::{Cycle, Daemon, Ports};
-use anyhow::{Context, Result, bail};
+use crate::daemon::{Daemon, Ports};
+use anyhow::{Context, Result};
 use clap::Parser;
 use iceoryx2::prelude::*;
 use mmae_engine::{Confidence, Engine, EngineConfig, Limits, Mode, Precision};
-use sd_notify::NotifyState;
+use mmae_ipc::daemon::Notifier;
 use std::path::PathBuf;
-use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 enum ModeArg {
@@ -41,8 +39,13 @@ enum PrecisionArg {
 /// missing. Missing or stale scans degrade the command and, when too many are missing, stop the
 /// robot until a full window of fresh scans has arrived.
 ///
+/// Scans that fail validation, whose beams are not the model's (181 from -90 degrees, 1 degree
+/// apart) or that are stamped more than max_future_stamp_s (0.05 s) ahead are refused and
+/// counted in the status.
+///
 /// Under systemd (Type=notify) it reports READY=1 once the weights and iceoryx2 are up,
-/// WATCHDOG=1 every cycle and STATUS= once a second; SIGTERM publishes a stop and exits 0.
+/// WATCHDOG=1 at most every 250 ms while the loop runs and STATUS= once a second; SIGTERM, or
+/// an error in the loop, publishes a stop before it exits.
 #[derive(Debug, Parser)]
 #[command(name = "mmae-controller", version)]
 struct Args {
@@ -103,6 +106,8 @@ fn run(args: Args) -> Result<()> {
         print!("{}", ControllerConfig::documented_defaults());
         return Ok(());
     }
+    // NOTIFY_SOCKET is read once, here; the loop pings through the socket this opens.
+    let notifier = Notifier::from_env();
     let config = load_config(&args)?;
     // SIGTERM and SIGINT only raise a flag; the loop publishes a stop and exits.
     let terminate = mmae_ipc::daemon::stop_on_signals()?;
@@ -145,51 +150,32 @@ fn run(args: Args) -> Result<()> {
 
     let services = mmae_ipc::daemon::services(&config.service_prefix).context("the service prefix")?;
     let ports = Ports::open(&services).context("opening the iceoryx2 services")?;
+    let core = ControllerCore::new(engine, config.clone());
+    // From here on every way out publishes a stop (the daemon does it when dropped).
+    let mut daemon = Daemon::new(&ports, core, MonotonicClock, notifier);
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
         .map_err(|e| anyhow::anyhow!("creating the WaitSet: {e:?}"))?;
-    let core = ControllerCore::new(engine, config.clone());
     let _guard = waitset
         .attach_notification(&ports.scans)
         .map_err(|e| anyhow::anyhow!("attaching the scan subscriber: {e:?}"))?;
-    let mut daemon = Daemon::new(&ports, core, MonotonicClock);
     tracing::info!(
         prefix = services.prefix(),
         min_frame_spacing_s = config.min_frame_spacing_s,
         frame_deadline_s = config.frame_deadline_s,
         "controller running: a step per fresh scan, frames at least min_frame_spacing_s apart"
     );
-    let _ = sd_notify::notify(&[NotifyState::Ready, NotifyState::Status("running, waiting for scans")]);
+    daemon.notifier_mut().ready("running, waiting for scans");
 
-    let mut was_stopped = true;
-    let mut last_summary = Instant::now();
-    while !terminate.load(Ordering::Relaxed) {
-        match daemon.cycle(&waitset) {
-            Ok(Cycle::Waited) => continue,
-            Ok(Cycle::Ticked(result)) => {
-                let _ = sd_notify::notify(&[NotifyState::Watchdog]);
-                let stopped = daemon.core().is_stopped();
-                if stopped != was_stopped {
-                    if stopped {
-                        tracing::warn!(missing = ?result.missing, in_window = result.decision.missing_in_window, "too many missing scans: robot stopped");
-                    } else {
-                        tracing::info!("a full window of fresh scans: driving");
-                    }
-                    was_stopped = stopped;
-                }
-            }
-            Err(e) => bail!(e),
+    match daemon.run(&waitset, &terminate) {
+        Ok(()) => {
+            tracing::info!("terminated: published a stop; {}", daemon.summary());
+            Ok(())
         }
-        if last_summary.elapsed() >= Duration::from_secs(1) {
-            let line = daemon.summary();
-            let _ = sd_notify::notify(&[NotifyState::Status(&line)]);
-            tracing::debug!("{line}");
-            last_summary = Instant::now();
+        Err(e) => {
+            tracing::error!("published a stop; {}", daemon.summary());
+            Err(e).context("the control loop")
         }
     }
-    daemon.stop();
-    let _ = sd_notify::notify(&[NotifyState::Stopping, NotifyState::Status("stopped: published a stop")]);
-    tracing::info!("terminated: published a stop; {}", daemon.summary());
-    Ok(())
 }

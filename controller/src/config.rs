@@ -27,8 +27,9 @@ pub struct ControllerConfig {
     /// on the line, and a scan that came too soon after the previous frame waits for the frame
     /// deadline.
     pub stale_after_s: f64,
-    /// A scan with more than this fraction of invalid beams (NaN, negative, out of range; a beam
-    /// with no return is free space, not invalid) counts as missing (0..1).
+    /// A scan with more than this fraction of beams with no measurement (NaN, out of range; a
+    /// beam with no return, +inf, is free space and does not count) counts as missing (0..1).
+    /// A scan with a negative range is refused outright.
     pub max_invalid_fraction: f32,
     /// Frame-dropout thresholds.
     pub dropout: DropoutConfig,
@@ -67,6 +68,9 @@ impl Default for ControllerConfig {
     }
 }
 
+/// The least period or duration the configuration accepts, seconds (1 ms).
+pub const MIN_DURATION_S: f64 = 0.001;
+
 /// Errors reading the configuration.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -93,12 +97,14 @@ impl ControllerConfig {
         Ok(c)
     }
 
-    /// Checks every value's range.
+    /// Checks every value's range; an error names the key. Every period and duration is finite
+    /// and at least [`MIN_DURATION_S`] (the frame deadline above the period), except
+    /// `max_future_stamp_s`, a tolerance that may be 0.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |key, value: &dyn std::fmt::Display, requirement| {
             Err(ConfigError::Invalid { key, value: value.to_string(), requirement })
         };
-        if !(self.min_frame_spacing_s >= 0.001 && self.min_frame_spacing_s <= 10.0) {
+        if !(self.min_frame_spacing_s >= MIN_DURATION_S && self.min_frame_spacing_s <= 10.0) {
             return bad("min_frame_spacing_s", &self.min_frame_spacing_s, "must be in [0.001, 10] seconds");
         }
         if !(self.period_s >= self.min_frame_spacing_s && self.period_s <= 10.0) {
@@ -110,8 +116,8 @@ impl ControllerConfig {
         if !(self.max_future_stamp_s >= 0.0 && self.max_future_stamp_s <= 10.0) {
             return bad("max_future_stamp_s", &self.max_future_stamp_s, "must be in [0, 10] seconds");
         }
-        if !(self.stale_after_s > 0.0 && self.stale_after_s <= 60.0) {
-            return bad("stale_after_s", &self.stale_after_s, "must be in (0, 60] seconds");
+        if !(self.stale_after_s >= MIN_DURATION_S && self.stale_after_s <= 60.0) {
+            return bad("stale_after_s", &self.stale_after_s, "must be in [0.001, 60] seconds");
         }
         if !(0.0..=1.0).contains(&self.max_invalid_fraction) {
             return bad("max_invalid_fraction", &self.max_invalid_fraction, "must be in 0..1");
@@ -153,8 +159,8 @@ impl ControllerConfig {
              # A scan older than this when the network steps with it counts as missing, seconds\n\
              # (at 38400 baud a scan spends 97 ms on the line before it arrives).\n\
              stale_after_s = {}\n\
-             # A scan with more than this fraction of invalid beams (NaN, negative, out of range;\n\
-             # a beam with no return, +inf, is free space) counts as missing (0..1).\n\
+             # A scan with more than this fraction of beams with no measurement (NaN, out of\n\
+             # range; a beam with no return, +inf, is free space) counts as missing (0..1).\n\
              max_invalid_fraction = {}\n\
              # Slowest and fastest linear velocity sent, m/s.\n\
              min_linear_mps = {}\n\
@@ -207,5 +213,26 @@ mod tests {
         assert_eq!(c.dropout.max_newest_missing_in_a_row, 1);
         assert!(ControllerConfig::from_toml("speed = 1\n").unwrap_err().to_string().contains("speed"));
         assert!(ControllerConfig::from_toml("period_s = -1\n").unwrap_err().to_string().contains("period_s"));
+    }
+
+    #[test]
+    fn every_period_and_duration_is_range_checked_and_the_error_names_the_key() {
+        let durations = ["period_s", "min_frame_spacing_s", "frame_deadline_s", "stale_after_s"];
+        for key in durations {
+            for value in ["1e-10", "0.0", "-1.0", "nan", "inf", "-inf", "1e9"] {
+                let text = format!("{key} = {value}\n");
+                let err = ControllerConfig::from_toml(&text).expect_err(&text).to_string();
+                assert!(err.contains(&format!("{key} = ")), "{text}: {err}");
+            }
+        }
+        for value in ["-1e-10", "nan", "inf", "1e9"] {
+            let text = format!("max_future_stamp_s = {value}\n");
+            let err = ControllerConfig::from_toml(&text).expect_err(&text).to_string();
+            assert!(err.contains("max_future_stamp_s = "), "{text}: {err}");
+        }
+        // The least accepted: 1 ms everywhere (the deadline above the period), no future stamp.
+        let least = "period_s = 0.001\nmin_frame_spacing_s = 0.001\nframe_deadline_s = 0.002\n\
+                     stale_after_s = 0.001\nmax_future_stamp_s = 0.0\n";
+        ControllerConfig::from_toml(least).unwrap();
     }
 }

@@ -7,7 +7,75 @@
 use crate::config::ControllerConfig;
 use crate::policy::{Decision, DropoutPolicy};
 use mmae_engine::{Engine, Mode};
-use mmae_ipc::{ControlMode, LaserScan, VelocityCommand, cmd_flags};
+use mmae_ipc::{Beam, ControlMode, LaserScan, ScanError, VelocityCommand, cmd_flags};
+
+/// Beams per scan the model takes: the engine refuses a model of any other size, and a
+/// [`LaserScan`] always carries exactly this many.
+pub const MODEL_BEAMS: usize = mmae_engine::BEAMS;
+const _: () = assert!(MODEL_BEAMS == LaserScan::BEAMS);
+/// Where the model's first beam points, radians (-90 degrees: the simulator's laser it was
+/// trained on, and the LMS200 in its 180-degree mode).
+pub const MODEL_ANGLE_MIN_RAD: f32 = LaserScan::LMS200_ANGLE_MIN_RAD;
+/// The angle between the model's beams, radians (1 degree, counter-clockwise).
+pub const MODEL_ANGLE_INCREMENT_RAD: f32 = LaserScan::LMS200_ANGLE_INCREMENT_RAD;
+/// How far a scan's first or last beam may point from the model's, radians (0.1 degree).
+pub const MODEL_ANGLE_TOLERANCE_RAD: f32 = 0.1 * core::f32::consts::PI / 180.0;
+
+/// Why a scan is refused before it reaches the network.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ScanRefusal {
+    /// [`LaserScan::validate`] failed.
+    #[error(transparent)]
+    Invalid(#[from] ScanError),
+    /// The beams do not point where the model's do.
+    #[error(
+        "laser scan fields angle_min_rad = {angle_min_rad} and angle_increment_rad = {angle_increment_rad}: \
+         the model takes 181 beams from -90 degrees, 1 degree apart"
+    )]
+    Geometry {
+        /// The scan's first beam.
+        angle_min_rad: f32,
+        /// The scan's beam spacing.
+        angle_increment_rad: f32,
+    },
+    /// Stamped further in the future than `max_future_stamp_s` allows.
+    #[error("laser scan field stamp_ns is {ahead_ns} ns in the future (at most {limit_ns} ns allowed)")]
+    FutureStamp {
+        /// How far ahead of the controller's clock.
+        ahead_ns: u64,
+        /// The limit.
+        limit_ns: u64,
+    },
+}
+
+/// Checks what the network relies on in a scan, whatever its time: [`LaserScan::validate`]
+/// (geometry and range limit usable, `invalid_beams` and its flag matching the ranges, no
+/// negative range, no unknown flag, zero padding) and that its beams are the model's
+/// ([`MODEL_BEAMS`] from [`MODEL_ANGLE_MIN_RAD`], [`MODEL_ANGLE_INCREMENT_RAD`] apart, within
+/// [`MODEL_ANGLE_TOLERANCE_RAD`] at both ends).
+pub fn check_scan(scan: &LaserScan) -> Result<(), ScanRefusal> {
+    scan.validate()?;
+    let last = (MODEL_BEAMS - 1) as f32;
+    let first_off = (scan.angle_min_rad - MODEL_ANGLE_MIN_RAD).abs();
+    let last_off = (scan.angle_min_rad + last * scan.angle_increment_rad
+        - (MODEL_ANGLE_MIN_RAD + last * MODEL_ANGLE_INCREMENT_RAD))
+        .abs();
+    if !(first_off <= MODEL_ANGLE_TOLERANCE_RAD && last_off <= MODEL_ANGLE_TOLERANCE_RAD) {
+        return Err(ScanRefusal::Geometry {
+            angle_min_rad: scan.angle_min_rad,
+            angle_increment_rad: scan.angle_increment_rad,
+        });
+    }
+    Ok(())
+}
+
+/// Refuses a scan stamped more than `limit_ns` after `now_ns`.
+pub fn check_stamp(scan: &LaserScan, now_ns: u64, limit_ns: u64) -> Result<(), ScanRefusal> {
+    if scan.stamp_ns > now_ns.saturating_add(limit_ns) {
+        return Err(ScanRefusal::FutureStamp { ahead_ns: scan.stamp_ns - now_ns, limit_ns });
+    }
+    Ok(())
+}
 
 /// Why a tick counts as a missing frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -18,8 +86,13 @@ pub enum Missing {
     Repeated,
     /// The scan's stamp is older than `stale_after_s`.
     Stale,
-    /// More than `max_invalid_fraction` of its beams are invalid.
+    /// More than `max_invalid_fraction` of its beams have no measurement.
     TooManyInvalid,
+    /// The scan was refused by [`check_scan`] (the daemon's schedule refuses such a scan on
+    /// arrival, so only a caller that hands scans to the core directly sees this).
+    Malformed,
+    /// The scan is stamped more than `max_future_stamp_s` ahead of the step's time.
+    FutureStamp,
 }
 
 /// Counters of what the core has seen, for the status message and logs.
@@ -35,10 +108,14 @@ pub struct CoreStats {
     pub repeated: u64,
     /// Ticks whose scan was stale.
     pub stale: u64,
-    /// Ticks whose scan had too many invalid beams.
+    /// Ticks whose scan had too many beams with no measurement.
     pub too_many_invalid: u64,
-    /// Invalid beams replaced by the maximum range.
-    pub invalid_beams: u64,
+    /// Ticks whose scan was refused by [`check_scan`].
+    pub malformed: u64,
+    /// Ticks whose scan was stamped too far in the future.
+    pub future: u64,
+    /// Beams with no measurement (NaN, out of range) entered as the maximum range.
+    pub unmeasured_beams: u64,
     /// Ticks that published a stop for missing data.
     pub stopped: u64,
     /// Ticks that published a degraded command.
@@ -67,6 +144,9 @@ pub struct ControllerCore {
     last_seq: Option<u64>,
     seq: u64,
     stats: CoreStats,
+    stale_ns: u64,
+    max_future_ns: u64,
+    last_refusal: Option<ScanRefusal>,
 }
 
 impl ControllerCore {
@@ -80,13 +160,21 @@ impl ControllerCore {
         Self {
             policy: DropoutPolicy::new(config.dropout),
             engine,
-            config,
             mode,
             clean: [0.0; LaserScan::BEAMS],
             last_seq: None,
             seq: 0,
             stats: CoreStats::default(),
+            stale_ns: seconds_to_ns(config.stale_after_s),
+            max_future_ns: seconds_to_ns(config.max_future_stamp_s),
+            last_refusal: None,
+            config,
         }
+    }
+
+    /// Why the last scan refused at a tick was refused.
+    pub fn last_refusal(&self) -> Option<ScanRefusal> {
+        self.last_refusal
     }
 
     /// The configuration it runs with.
@@ -115,44 +203,54 @@ impl ControllerCore {
         VelocityCommand::stop(now_ns, self.seq, self.mode)
     }
 
-    /// Replaces invalid beams by the maximum range; returns how many were invalid.
+    /// Enters the scan's beams as the network reads them; returns how many had no measurement.
     ///
-    /// A beam with no return (`+INFINITY`: nothing within the sensor's range) is a valid
-    /// reading of free space, as the simulator's maximum range is, so it enters as the maximum
-    /// and does not count towards the invalid fraction; a corridor seen along its length has
-    /// many. NaN (dazzle, device error), negative or finite out-of-range values are invalid.
+    /// What a value means is [`LaserScan::classify`]'s (documented on [`LaserScan`]); how the
+    /// network takes each meaning is decided here: a measured range as it is (the engine clamps
+    /// it to the model's maximum range), a beam with no return (`+INFINITY`: nothing within the
+    /// sensor's range) as the model's maximum range, the value the simulator it was trained on
+    /// reports for no return, without counting it (a corridor seen along its length has many),
+    /// and a beam with no measurement (NaN, out of range) as the maximum range too, counted
+    /// towards `max_invalid_fraction`.
     fn clean_scan(&mut self, scan: &LaserScan) -> usize {
-        // The engine clamps every range to the model's maximum range, the value the simulator
-        // reports for no return, so an invalid beam enters as exactly that.
-        let max = f32::MAX;
-        let mut invalid = 0;
+        let max = self.engine.max_range_m();
+        let mut unmeasured = 0;
         for (c, &r) in self.clean.iter_mut().zip(&scan.ranges_m) {
-            if r.is_finite() && r >= 0.0 && r <= scan.range_max_m {
-                *c = r;
-            } else {
-                *c = max;
-                if r != f32::INFINITY {
-                    invalid += 1;
+            *c = match scan.classify(r) {
+                Beam::Range(r) => r,
+                Beam::NoReturn => max,
+                Beam::NoMeasurement => {
+                    unmeasured += 1;
+                    max
                 }
-            }
+            };
         }
-        invalid
+        unmeasured
     }
 
     /// One step of the network at `now_ns` with the scan of this frame (`None`: missing).
     pub fn tick(&mut self, now_ns: u64, newest: Option<&LaserScan>) -> TickResult {
         self.stats.ticks += 1;
-        let stale_ns = (self.config.stale_after_s * 1e9) as u64;
         let missing = match newest {
             None => Some(Missing::NoScan),
             Some(s) if self.last_seq == Some(s.seq) => Some(Missing::Repeated),
-            Some(s) if now_ns.saturating_sub(s.stamp_ns) > stale_ns => Some(Missing::Stale),
-            Some(s) => {
-                let invalid = self.clean_scan(s);
-                self.stats.invalid_beams += invalid as u64;
-                let too_many = invalid as f32 > self.config.max_invalid_fraction * LaserScan::BEAMS as f32;
-                too_many.then_some(Missing::TooManyInvalid)
-            }
+            Some(s) => match check_scan(s).and_then(|()| check_stamp(s, now_ns, self.max_future_ns)) {
+                Err(refusal) => {
+                    self.last_refusal = Some(refusal);
+                    Some(if matches!(refusal, ScanRefusal::FutureStamp { .. }) {
+                        Missing::FutureStamp
+                    } else {
+                        Missing::Malformed
+                    })
+                }
+                Ok(()) if now_ns.saturating_sub(s.stamp_ns) > self.stale_ns => Some(Missing::Stale),
+                Ok(()) => {
+                    let unmeasured = self.clean_scan(s);
+                    self.stats.unmeasured_beams += unmeasured as u64;
+                    let too_many = unmeasured as f32 > self.config.max_invalid_fraction * LaserScan::BEAMS as f32;
+                    too_many.then_some(Missing::TooManyInvalid)
+                }
+            },
         };
         if let Some(s) = newest {
             self.last_seq = Some(s.seq);
@@ -169,6 +267,8 @@ impl ControllerCore {
                     Missing::Repeated => self.stats.repeated += 1,
                     Missing::Stale => self.stats.stale += 1,
                     Missing::TooManyInvalid => self.stats.too_many_invalid += 1,
+                    Missing::Malformed => self.stats.malformed += 1,
+                    Missing::FutureStamp => self.stats.future += 1,
                 }
                 self.engine.push_missing();
             }
@@ -204,5 +304,104 @@ impl ControllerCore {
             self.stats.stopped += 1;
         }
         TickResult { command, missing, decision }
+    }
+}
+
+/// Seconds of a (validated) configuration as nanoseconds.
+pub(crate) fn seconds_to_ns(s: f64) -> u64 {
+    // `as` saturates: NaN and negative give 0, too large gives u64::MAX.
+    (s * 1e9).round() as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mmae_engine::EngineConfig;
+    use mmae_weights::{Model, ModelKind};
+
+    const MS: u64 = 1_000_000;
+    const T: u64 = 10_000 * MS;
+
+    fn core() -> ControllerCore {
+        let bytes = mmae_weights::to_bytes(&Model::random(ModelKind::Smae, false, (16, 4, 12), 5)).unwrap();
+        ControllerCore::new(Engine::load(&bytes, EngineConfig::new(Mode::Smae)).unwrap(), ControllerConfig::default())
+    }
+
+    fn scan(stamp_ns: u64, seq: u64) -> LaserScan {
+        let mut s = LaserScan::new_lms200(stamp_ns, seq);
+        s.range_max_m = 10.0;
+        s.ranges_m.fill(2.0);
+        s.recount_invalid();
+        s
+    }
+
+    #[test]
+    fn a_scan_failing_validate_or_not_shaped_like_the_model_is_refused_and_counted() {
+        let mut c = core();
+        let good = scan(T, 1);
+        assert_eq!(c.tick(T, Some(&good)).missing, None);
+
+        // invalid_beams no longer matches the ranges.
+        let mut bad = scan(T + 100 * MS, 2);
+        bad.ranges_m[7] = f32::NAN;
+        let r = c.tick(T + 100 * MS, Some(&bad));
+        assert_eq!(r.missing, Some(Missing::Malformed));
+        assert_eq!(c.last_refusal(), Some(ScanRefusal::Invalid(ScanError::InvalidCount { field: 0, counted: 1 })));
+        assert_eq!(r.command.input_stamp_ns, 0);
+
+        // A negative range.
+        let mut bad = scan(T + 200 * MS, 3);
+        bad.ranges_m[3] = -1.0;
+        assert_eq!(c.tick(T + 200 * MS, Some(&bad)).missing, Some(Missing::Malformed));
+
+        // Half a degree apart, or mirrored: not the beams the model was trained on.
+        let mut bad = scan(T + 300 * MS, 4);
+        bad.angle_increment_rad = 0.5f32.to_radians();
+        assert_eq!(c.tick(T + 300 * MS, Some(&bad)).missing, Some(Missing::Malformed));
+        let refusal = c.last_refusal().unwrap();
+        assert!(matches!(refusal, ScanRefusal::Geometry { .. }));
+        assert!(refusal.to_string().contains("angle_increment_rad"), "{refusal}");
+        let mut bad = scan(T + 400 * MS, 5);
+        bad.angle_min_rad = -bad.angle_min_rad;
+        bad.angle_increment_rad = -bad.angle_increment_rad;
+        assert_eq!(c.tick(T + 400 * MS, Some(&bad)).missing, Some(Missing::Malformed));
+        // Off by a hundredth of a degree is the same beam.
+        let mut near = scan(T + 500 * MS, 6);
+        near.angle_min_rad += 0.01f32.to_radians();
+        assert_eq!(c.tick(T + 500 * MS, Some(&near)).missing, None);
+
+        assert_eq!(c.stats().malformed, 4);
+        assert_eq!(c.stats().fresh, 2);
+    }
+
+    #[test]
+    fn a_scan_stamped_beyond_the_future_limit_is_refused_and_counted() {
+        let mut c = core();
+        // 50 ms ahead is allowed (clocks of two processes, a stamp taken a little late) ...
+        assert_eq!(c.tick(T, Some(&scan(T + 50 * MS, 1))).missing, None);
+        // ... 51 ms is not, and neither is one far ahead, which would otherwise never be stale.
+        assert_eq!(c.tick(T + 100 * MS, Some(&scan(T + 151 * MS, 2))).missing, Some(Missing::FutureStamp));
+        assert_eq!(c.last_refusal(), Some(ScanRefusal::FutureStamp { ahead_ns: 51 * MS, limit_ns: 50 * MS }));
+        assert_eq!(c.tick(T + 200 * MS, Some(&scan(u64::MAX, 3))).missing, Some(Missing::FutureStamp));
+        assert_eq!(c.stats().future, 2);
+    }
+
+    #[test]
+    fn no_return_is_the_model_range_without_counting_and_no_measurement_is_counted() {
+        let mut c = core();
+        let mut s = scan(T, 1);
+        s.ranges_m[..60].fill(f32::INFINITY);
+        s.ranges_m[60] = f32::NAN;
+        s.ranges_m[61] = 12.0; // beyond range_max_m
+        s.recount_invalid();
+        assert_eq!(c.tick(T, Some(&s)).missing, None);
+        assert_eq!(c.stats().unmeasured_beams, 2);
+        assert!(c.clean[..62].iter().all(|&r| r == c.engine.max_range_m()));
+        assert_eq!(c.clean[62], 2.0);
+        // More than 20 % with no measurement: a missing frame.
+        let mut s = scan(T + 100 * MS, 2);
+        s.ranges_m[..37].fill(f32::NAN);
+        s.recount_invalid();
+        assert_eq!(c.tick(T + 100 * MS, Some(&s)).missing, Some(Missing::TooManyInvalid));
     }
 }

@@ -23,8 +23,12 @@
 //! deterministic timing tests drive the daemon's logic on a simulated clock.
 
 use crate::config::ControllerConfig;
-use crate::core::{ControllerCore, TickResult};
+use crate::core::{ControllerCore, Missing, ScanRefusal, TickResult, check_scan, seconds_to_ns};
 use mmae_ipc::LaserScan;
+
+/// The least of every period and duration of the schedule, nanoseconds (1 ms): whatever
+/// configuration it is given, the loop steps at most once a millisecond and never spins.
+pub const MIN_PERIOD_NS: u64 = 1_000_000;
 
 /// The timing parameters of the schedule, nanoseconds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,14 +44,17 @@ pub struct ScheduleConfig {
 }
 
 impl ScheduleConfig {
-    /// The schedule of a (validated) controller configuration.
+    /// The schedule of a controller configuration. [`ControllerConfig::validate`] refuses
+    /// periods and durations below 1 ms; one that was never validated is still held to
+    /// [`MIN_PERIOD_NS`] here (the frame deadline above the period), so the loop cannot spin.
     pub fn from_controller(config: &ControllerConfig) -> Self {
-        let ns = |s: f64| (s * 1e9).round() as u64;
+        let ns = |s: f64| seconds_to_ns(s).max(MIN_PERIOD_NS);
+        let period_ns = ns(config.period_s);
         Self {
             min_frame_spacing_ns: ns(config.min_frame_spacing_s),
-            frame_deadline_ns: ns(config.frame_deadline_s),
-            period_ns: ns(config.period_s),
-            max_future_ns: ns(config.max_future_stamp_s),
+            frame_deadline_ns: ns(config.frame_deadline_s).max(period_ns.saturating_add(MIN_PERIOD_NS)),
+            period_ns,
+            max_future_ns: seconds_to_ns(config.max_future_stamp_s),
         }
     }
 }
@@ -155,6 +162,8 @@ pub struct ScheduleStats {
     pub scans_late: u64,
     /// Scans refused for a stamp in the future.
     pub scans_future: u64,
+    /// Scans refused on arrival by [`check_scan`] (not valid, or not the model's beams).
+    pub scans_malformed: u64,
     /// Steps with a scan.
     pub frames_used: u64,
     /// Steps with a missing frame.
@@ -168,22 +177,41 @@ pub struct ScheduledController {
     schedule: FrameSchedule,
     waiting: Option<LaserScan>,
     stats: ScheduleStats,
+    last_refusal: Option<ScanRefusal>,
 }
 
 impl ScheduledController {
     /// The core with the schedule of its configuration, starting at `now_ns`.
     pub fn new(core: ControllerCore, now_ns: u64) -> Self {
         let config = ScheduleConfig::from_controller(core.config());
-        Self { core, schedule: FrameSchedule::new(config, now_ns), waiting: None, stats: ScheduleStats::default() }
+        Self {
+            core,
+            schedule: FrameSchedule::new(config, now_ns),
+            waiting: None,
+            stats: ScheduleStats::default(),
+            last_refusal: None,
+        }
     }
 
-    /// A scan received: it replaces any scan waiting (the newest is used).
+    /// A scan received: refused at once if [`check_scan`] fails (counted in
+    /// [`ScheduleStats::scans_malformed`]; a scan waiting stays), else it replaces any scan
+    /// waiting (the newest is used).
     pub fn on_scan(&mut self, scan: &LaserScan) {
         self.stats.scans_received += 1;
+        if let Err(refusal) = check_scan(scan) {
+            self.stats.scans_malformed += 1;
+            self.last_refusal = Some(refusal);
+            return;
+        }
         if self.waiting.is_some() {
             self.stats.scans_skipped += 1;
         }
         self.waiting = Some(*scan);
+    }
+
+    /// Why the last scan refused (on arrival, for its stamp, or by the core) was refused.
+    pub fn last_refusal(&self) -> Option<ScanRefusal> {
+        self.last_refusal
     }
 
     /// Steps the network if a step is due at `now_ns`; the result to publish.
@@ -194,7 +222,13 @@ impl ScheduledController {
                 Due::Refuse(why) => {
                     match why {
                         Refusal::Late => self.stats.scans_late += 1,
-                        Refusal::FutureStamp => self.stats.scans_future += 1,
+                        Refusal::FutureStamp => {
+                            self.stats.scans_future += 1;
+                            if let Some(scan) = &self.waiting {
+                                let limit_ns = self.schedule.config().max_future_ns;
+                                self.last_refusal = crate::core::check_stamp(scan, now_ns, limit_ns).err();
+                            }
+                        }
                     }
                     self.waiting = None;
                 }
@@ -202,7 +236,13 @@ impl ScheduledController {
                     let scan = self.waiting.take()?;
                     self.schedule.stepped_with_scan(now_ns, scan.stamp_ns);
                     self.stats.frames_used += 1;
-                    return Some(self.core.tick(now_ns, Some(&scan)));
+                    let result = self.core.tick(now_ns, Some(&scan));
+                    // Checked on arrival and for its stamp above, so the core refuses none;
+                    // kept in step all the same.
+                    if matches!(result.missing, Some(Missing::Malformed | Missing::FutureStamp)) {
+                        self.last_refusal = self.core.last_refusal();
+                    }
+                    return Some(result);
                 }
                 Due::Missing => {
                     self.schedule.stepped_missing(now_ns);
@@ -267,6 +307,30 @@ mod tests {
         assert_eq!(s.due(1100 * MS, Some(&scan(1000))), Due::Refuse(Refusal::Late));
         assert_eq!(s.due(1100 * MS, Some(&scan(1151))), Due::Refuse(Refusal::FutureStamp));
         assert_eq!(s.due(1160 * MS, None), Due::Missing);
+    }
+
+    #[test]
+    fn periods_too_short_to_be_validated_are_held_to_a_millisecond() {
+        let tiny = ControllerConfig {
+            period_s: 1e-10,
+            min_frame_spacing_s: 0.0,
+            frame_deadline_s: 2e-10,
+            max_future_stamp_s: 0.0,
+            ..ControllerConfig::default()
+        };
+        let c = ScheduleConfig::from_controller(&tiny);
+        assert_eq!((c.period_ns, c.min_frame_spacing_ns, c.frame_deadline_ns), (MS, MS, 2 * MS));
+        assert_eq!(c.max_future_ns, 0);
+        // Missing frames a millisecond apart at most, however long the caller stalled.
+        let mut s = FrameSchedule::new(c, 0);
+        let mut now = 0;
+        for _ in 0..10 {
+            now = s.deadline_ns().max(now);
+            assert_eq!(s.due(now, None), Due::Missing);
+            s.stepped_missing(now);
+            assert!(s.deadline_ns() >= now + MS, "{} at {now}", s.deadline_ns());
+        }
+        assert_eq!(ScheduleConfig::from_controller(&ControllerConfig::default()), config());
     }
 
     #[test]

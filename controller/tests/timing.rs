@@ -285,6 +285,7 @@ fn a_stale_stamp_and_a_garbage_scan_are_missing_frames() {
     for r in arrivals[7].scan.ranges_m.iter_mut().take(40) {
         *r = f32::NAN;
     }
+    arrivals[7].scan.recount_invalid();
     let mut c = controller(config);
     let steps = simulate(&mut c, &arrivals, arrivals.last().unwrap().at_ns);
     let reasons: Vec<Option<Missing>> = steps.iter().map(|s| s.missing).collect();
@@ -317,6 +318,7 @@ fn beams_with_no_return_are_free_space_not_garbage() {
         for r in a.scan.ranges_m.iter_mut().skip(45).take(90) {
             *r = f32::INFINITY;
         }
+        a.scan.recount_invalid();
     }
     let (steps, _) = minute(&arrivals);
     assert!(steps.iter().all(|s| s.missing.is_none()), "{steps:?}");
@@ -324,15 +326,37 @@ fn beams_with_no_return_are_free_space_not_garbage() {
 }
 
 #[test]
-fn a_few_invalid_beams_are_replaced_by_the_maximum_range() {
+fn a_few_beams_without_a_range_are_entered_as_the_maximum_range() {
     let edit = |value: [f32; 3]| {
         let mut arrivals = stream(75.0 / 8.0, LINE_38400_NS, 0.7, 0, 11);
         arrivals[4].scan.ranges_m[3..6].copy_from_slice(&value);
+        arrivals[4].scan.recount_invalid();
         minute(&arrivals).0[4].command
     };
-    let dirty = edit([f32::INFINITY, -1.0, 99.0]);
+    // No return, no measurement, beyond the scan's range: each enters as the model's 10 m.
+    let dirty = edit([f32::INFINITY, f32::NAN, 99.0]);
     let clean = edit([10.0, 10.0, 10.0]);
     assert_eq!(dirty.as_bytes(), clean.as_bytes());
+}
+
+#[test]
+fn malformed_scans_are_refused_on_arrival_and_the_waiting_scan_is_kept() {
+    let mut arrivals = stream(75.0 / 8.0, LINE_38400_NS, 1.2, 0, 14);
+    // A negative range, an invalid_beams count that does not match, beams half a degree apart.
+    arrivals[3].scan.ranges_m[10] = -1.0;
+    arrivals[3].scan.recount_invalid();
+    arrivals[5].scan.ranges_m[10] = f32::NAN;
+    arrivals[7].scan.angle_increment_rad = 0.5f32.to_radians();
+    let mut c = controller(ControllerConfig::default());
+    let steps = simulate(&mut c, &arrivals, arrivals.last().unwrap().at_ns);
+    assert_eq!(c.stats().scans_malformed, 3);
+    for k in [3, 5, 7] {
+        assert!(steps.iter().all(|s| s.command.input_stamp_ns != arrivals[k].scan.stamp_ns), "scan {k} used");
+    }
+    // Each refused scan leaves its frame missing, at the deadline.
+    assert_eq!(c.stats().frames_missing, 3);
+    assert!(steps.iter().all(|s| s.missing.is_none_or(|m| m == Missing::NoScan)), "{steps:?}");
+    assert!(c.last_refusal().unwrap().to_string().contains("angle_increment_rad"));
 }
 
 #[test]

@@ -366,6 +366,12 @@ impl Engine {
         &self.norm
     }
 
+    /// The model's maximum range, metres: what it was trained with for "nothing in reach";
+    /// [`push_scan`](Engine::push_scan) clamps every range to it.
+    pub fn max_range_m(&self) -> f32 {
+        self.max_range_m
+    }
+
     /// Moves the window on by one frame: the oldest frame leaves, the newest slot is empty.
     fn shift(&mut self) {
         let x = self.laser.as_mut_slice();
