@@ -39,6 +39,30 @@ impl<F: FnMut(&Observation<'_>) -> VelocityCommand> Policy for F {
     }
 }
 
+/// One control step of a trial as it happened, for an observer (a log) and never for control.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialStep<'a> {
+    /// The tick, from 0.
+    pub tick: u64,
+    /// Simulated time in seconds from the trial's start.
+    pub time_s: f64,
+    /// The robot's true pose when the scan was taken and the command given.
+    pub pose: Pose,
+    /// What the policy was given.
+    pub observation: &'a Observation<'a>,
+    /// The command applied to the robot (a non-finite one replaced by a stop).
+    pub command: VelocityCommand,
+}
+
+/// Watches a trial's steps; it sees, and cannot change, what the policy and the robot do.
+pub trait TrialObserver {
+    /// Called once per control tick, after the policy has answered and before the robot moves.
+    fn step(&mut self, _step: &TrialStep<'_>) {}
+}
+
+/// No observer.
+impl TrialObserver for () {}
+
 /// Which frames go missing.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum MissingFrames {
@@ -191,6 +215,16 @@ impl TurnReversals {
 
 /// Runs one trial of `policy` in `grid`.
 pub fn run_trial(grid: &Grid, policy: &mut dyn Policy, config: &TrialConfig) -> TrialOutcome {
+    run_trial_observed(grid, policy, config, &mut ())
+}
+
+/// Runs one trial as [`run_trial`], telling `observer` every step; the outcome is the same.
+pub fn run_trial_observed(
+    grid: &Grid,
+    policy: &mut dyn Policy,
+    config: &TrialConfig,
+    observer: &mut dyn TrialObserver,
+) -> TrialOutcome {
     let laser = Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m, ..Default::default() });
     let mut robot = Robot::new(config.robot, config.start);
     let mut noise_rng = ChaCha8Rng::seed_from_u64(config.seed);
@@ -244,6 +278,7 @@ pub fn run_trial(grid: &Grid, policy: &mut dyn Policy, config: &TrialConfig) -> 
         }
         reversals.observe(cmd.angular_rps);
         let pose = robot.pose();
+        observer.step(&TrialStep { tick, time_s, pose, observation: &observation, command: cmd });
         let step = robot.step(grid, cmd, CONTROL_PERIOD_S);
         distance += step.distance_m;
         if config.trajectory_stride > 0 && tick % config.trajectory_stride as u64 == 0 {
@@ -350,6 +385,44 @@ mod tests {
         let out = run_trial(&world.grid, &mut policy, &config);
         assert_eq!(out.turn_reversals, 59);
         assert!((out.turn_reversals_per_min() - 590.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_observer_sees_every_step_and_changes_nothing() {
+        struct Steps(Vec<(u64, f64, Pose, bool, VelocityCommand)>);
+        impl TrialObserver for Steps {
+            fn step(&mut self, s: &TrialStep<'_>) {
+                self.0.push((s.tick, s.time_s, s.pose, s.observation.scan.is_some(), s.command));
+            }
+        }
+        let world = World::builtin("curved").unwrap();
+        let policy = || {
+            let mut tick = 0;
+            move |o: &Observation<'_>| {
+                tick += 1;
+                // Steers by the scan, so the noise and the losses matter; NaN now and then.
+                let left = o.scan.map_or(0.0, |s| s[150] - s[30]) as f64;
+                if tick % 17 == 0 { VelocityCommand::new(f64::NAN, 0.0) } else { VelocityCommand::new(0.3, 0.3 * left) }
+            }
+        };
+        let mut config = TrialConfig::new(world.start_poses[0]);
+        config.cap_s = 8.0;
+        config.noise_sigma_m = 0.1;
+        config.missing = MissingFrames::Random { probability: 0.2 };
+        config.seed = 4;
+        let plain = run_trial(&world.grid, &mut policy(), &config);
+        let mut steps = Steps(Vec::new());
+        let observed = run_trial_observed(&world.grid, &mut policy(), &config, &mut steps);
+        assert_eq!(observed, plain);
+        // The trajectory holds every tick's pose and then the final one.
+        assert_eq!(steps.0.len(), plain.trajectory.len() - 1);
+        for (k, (step, point)) in steps.0.iter().zip(&plain.trajectory).enumerate() {
+            assert_eq!(step.0, k as u64);
+            assert_eq!((step.1, step.2), (point.time_s, point.pose), "tick {k}");
+            assert_eq!((step.4.linear_mps, step.4.angular_rps), (point.linear_mps, point.angular_rps), "tick {k}");
+        }
+        assert!(steps.0.iter().any(|s| !s.3) && steps.0.iter().any(|s| s.3), "some scans lost, some not");
+        assert!(steps.0.iter().all(|s| s.4.linear_mps.is_finite()), "the command as applied");
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! `mmae eval paper` runs the paper's experiments and writes the report with its tables.
 
 mod driver;
+mod mcap_log;
 mod missing;
 mod paper;
 mod plot;
@@ -16,7 +17,7 @@ use anyhow::{Context, Result, bail};
 use missing::{Missing, MissingIn};
 use mmae_engine::{Mode, Precision};
 use mmae_sim::{Pose, World};
-use runner::{Job, run_all, total_ticks, trial_seed};
+use runner::{Job, RunObserver, Unwatched, run_all_observed, total_ticks, trial_seed};
 use std::path::{Path, PathBuf};
 use table::Table;
 use trial::TrialRecord;
@@ -167,6 +168,19 @@ struct SingleArgs {
     /// Folder for a PNG of the trajectories (`<world>-<mode>.png`).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Folder for an MCAP log of every trial, to replay and scrub in Foxglove:
+    /// `DIR/<world>-<mode>-pose<N>.mcap`, N the trial's number in the table (from 1). Each holds
+    /// the map (/map), every control step's true pose (/tf map->base_link, /ground_truth/pose,
+    /// /ground_truth/path, and the final pose at the trial's end), the scan the controller
+    /// received (/scan in frame laser; none on a step whose frame was lost) and the command it
+    /// gave (/cmd_vel), as `mmae mcap export` writes a data set. Times are the trial's simulated
+    /// time: nanoseconds since its start, which Foxglove shows as from the Unix epoch. The
+    /// metadata record mmae.trial holds the settings (world, mode, pose, pose_number, weights,
+    /// seed, trial_seed, noise_sigma_m, cap_s, ... as --json names them) and mmae.outcome the
+    /// result (time_s, end, collided, success, ... as in --json's trials, with the steps and
+    /// scans logged). Logging does not change any result.
+    #[arg(long, value_name = "DIR")]
+    mcap: Option<PathBuf>,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -231,7 +245,27 @@ fn run_single(args: SingleArgs) -> Result<()> {
     } else {
         crate::progress::bar(total_ticks(&jobs), "control steps")
     };
-    let trials = run_all(&jobs, args.threads, &bar)?;
+    // The run's settings, as --json prints them and every trial's log records them.
+    let settings = serde_json::json!({
+        "world": world.name,
+        "mode": mode.name(),
+        "weights": weights.display().to_string(),
+        "precision": args.precision.precision().name(),
+        "confidence_threshold": args.confidence,
+        "noise_sigma_m": args.noise,
+        "dynamics": args.dynamics,
+        "robot": args.robot.body().name,
+        "missing": missing.label(),
+        "dropout_policy": dropout_policy,
+        "cap_s": args.cap,
+        "seed": args.seed,
+    });
+    let logs = args.mcap.as_deref().map(|dir| mcap_log::McapLogs::new(dir, &world.name, mode.name(), &settings));
+    let observer: &dyn RunObserver = match &logs {
+        Some(logs) => logs,
+        None => &Unwatched,
+    };
+    let trials = run_all_observed(&jobs, args.threads, &bar, observer)?;
     bar.finish_and_clear();
     let successes = trials.iter().filter(|t| t.success).count();
 
@@ -242,24 +276,18 @@ fn run_single(args: SingleArgs) -> Result<()> {
             println!("wrote {}", png.display());
         }
     }
+    if let Some(logs) = &logs
+        && !args.json
+    {
+        for k in 0..trials.len() {
+            println!("wrote {}", logs.path(k).display());
+        }
+    }
     if args.json {
-        let value = serde_json::json!({
-            "world": world.name,
-            "mode": mode.name(),
-            "weights": weights.display().to_string(),
-            "precision": args.precision.precision().name(),
-            "confidence_threshold": args.confidence,
-            "noise_sigma_m": args.noise,
-            "dynamics": args.dynamics,
-            "robot": args.robot.body().name,
-            "missing": missing.label(),
-            "dropout_policy": dropout_policy,
-            "cap_s": args.cap,
-            "seed": args.seed,
-            "trials": trials.iter().map(TrialRecord::to_json).collect::<Vec<_>>(),
-            "successes": successes,
-            "poses": trials.len(),
-        });
+        let mut value = settings;
+        value["trials"] = trials.iter().map(TrialRecord::to_json).collect();
+        value["successes"] = successes.into();
+        value["poses"] = trials.len().into();
         println!("{value}");
         return Ok(());
     }

@@ -12,6 +12,10 @@ use foxglove::{Context, McapWriterHandle};
 
 /// Name of the MCAP metadata record that holds a data set's header (`mmae mcap export`).
 pub const DATASET_METADATA: &str = "mmae.dataset";
+/// Name of the MCAP metadata record that holds an evaluation trial's settings (`mmae eval --mcap`).
+pub const TRIAL_METADATA: &str = "mmae.trial";
+/// Name of the MCAP metadata record that holds an evaluation trial's result (`mmae eval --mcap`).
+pub const OUTCOME_METADATA: &str = "mmae.outcome";
 
 /// An MCAP file being written.
 pub struct McapFile {

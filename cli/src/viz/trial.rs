@@ -1,5 +1,5 @@
 //! MCAP logs of simulated runs, on simulated time: a data set's frames (`mmae mcap export`) and
-//! an evaluation trial's steps ([`write_trial`]), on the same topics as the live view, so one
+//! an evaluation trial's steps ([`TrialLog`], `mmae eval --mcap`), on the same topics as the live view, so one
 //! Foxglove layout shows them all.
 //!
 //! Simulated time `t` seconds is logged at `t` nanoseconds after the Unix epoch: the same data
@@ -15,7 +15,7 @@ use mmae_sim::grid::Grid;
 use mmae_sim::laser::{ANGLE_INCREMENT_RAD, ANGLE_MIN_RAD, BEAMS};
 
 use super::json;
-use super::mcap_file::McapFile;
+use super::mcap_file::{McapFile, OUTCOME_METADATA, TRIAL_METADATA};
 use super::scene::{self, LaserMount, Path as PosePath, Pose2};
 use super::topics::{self, Topics};
 
@@ -115,8 +115,6 @@ impl SimLog {
 }
 
 /// One control step of a simulated trial.
-// For `mmae eval`'s log of each trial, which its runner feeds step by step.
-#[allow(dead_code)]
 #[derive(Debug, Clone, Copy)]
 pub struct TrialFrame<'a> {
     /// Simulated time of the step, seconds from the trial's start.
@@ -131,28 +129,70 @@ pub struct TrialFrame<'a> {
     pub angular_rps: f64,
 }
 
-/// Writes one trial as an MCAP log at `path`: the world's map, then per step the true pose (and
-/// with it the base's frame and the path), the scan and the command, on the live view's
-/// topics. `metadata` (the model, the start, the outcome, ...) goes into a record named
-/// `mmae.trial`. Returns the path written.
-#[allow(dead_code)]
+/// One trial's MCAP log, written step by step as the trial runs: the world's map at time 0,
+/// then per step the true pose (and with it the base's frame and the path), the command and
+/// the scan, on the live view's topics. The command goes before the scan of its step, as in an
+/// exported data set, so `mmae mcap import` pairs them.
+pub struct TrialLog {
+    log: SimLog,
+    steps: u64,
+    scans: u64,
+}
+
+impl TrialLog {
+    /// Starts the log at `path` (through `path.partial`) with the map of `grid` and the trial's
+    /// settings as the metadata record [`TRIAL_METADATA`].
+    pub fn create(path: &Path, grid: &Grid, settings: BTreeMap<String, String>) -> Result<Self> {
+        let mut log = SimLog::create(path)?;
+        log.metadata(TRIAL_METADATA, settings)?;
+        log.map(grid, 0.0);
+        Ok(Self { log, steps: 0, scans: 0 })
+    }
+
+    /// Logs one step.
+    pub fn step(&mut self, frame: &TrialFrame<'_>) {
+        self.log.pose(frame.time_s, &frame.pose);
+        self.log.command(frame.time_s, frame.linear_mps as f32, frame.angular_rps as f32);
+        if let Some(scan) = frame.scan {
+            self.log.scan(frame.time_s, ANGLE_MIN_RAD as f32, ANGLE_INCREMENT_RAD as f32, scan);
+            self.scans += 1;
+        }
+        self.steps += 1;
+    }
+
+    /// Steps and scans logged so far.
+    pub fn counts(&self) -> (u64, u64) {
+        (self.steps, self.scans)
+    }
+
+    /// Logs where the robot ended at `time_s` (the end of the trial), adds `outcome` as the
+    /// metadata record [`OUTCOME_METADATA`] and finishes the file; returns its path.
+    pub fn finish(
+        mut self,
+        time_s: f64,
+        final_pose: &mmae_sim::Pose,
+        outcome: BTreeMap<String, String>,
+    ) -> Result<PathBuf> {
+        self.log.pose(time_s, final_pose);
+        self.log.metadata(OUTCOME_METADATA, outcome)?;
+        self.log.finish()
+    }
+}
+
+/// Writes one trial as an MCAP log at `path` ([`TrialLog`]), without an outcome record; returns
+/// the path written.
+#[cfg(test)]
 pub fn write_trial<'a>(
     path: &Path,
     grid: &Grid,
     metadata: BTreeMap<String, String>,
     frames: impl IntoIterator<Item = TrialFrame<'a>>,
 ) -> Result<PathBuf> {
-    let mut log = SimLog::create(path)?;
-    log.metadata("mmae.trial", metadata)?;
-    log.map(grid, 0.0);
+    let mut log = TrialLog::create(path, grid, metadata)?;
     for frame in frames {
-        log.pose(frame.time_s, &frame.pose);
-        if let Some(scan) = frame.scan {
-            log.scan(frame.time_s, ANGLE_MIN_RAD as f32, ANGLE_INCREMENT_RAD as f32, scan);
-        }
-        log.command(frame.time_s, frame.linear_mps as f32, frame.angular_rps as f32);
+        log.step(&frame);
     }
-    log.finish()
+    log.log.finish()
 }
 
 #[cfg(test)]

@@ -82,7 +82,7 @@ impl<'a> Driver<'a> {
 
 impl Policy for Driver<'_> {
     fn act(&mut self, observation: &Observation<'_>) -> VelocityCommand {
-        let scan = if self.missing.stream_lost(self.tick) { None } else { observation.scan };
+        let scan = self.missing.received(self.tick, observation.scan);
         let (linear, angular) = match &mut self.brain {
             Brain::Engine(engine) => {
                 match scan {

@@ -7,6 +7,7 @@
 //! of every five are lost, so every window of five consecutive ticks misses as many frames as
 //! the case names.
 
+use mmae_sim::BEAMS;
 use mmae_sim::trial::{MissingFrames, WINDOW};
 
 /// Where the frames of a named case go missing.
@@ -97,6 +98,12 @@ impl Missing {
             Self::Stream { lost, .. } => lost[(tick % WINDOW as u64) as usize],
             _ => false,
         }
+    }
+
+    /// The scan the controller gets at tick `tick` when the simulator gave it `scan`: none
+    /// when [`Missing::Stream`] loses it on its way.
+    pub fn received<'a>(&self, tick: u64, scan: Option<&'a [f32; BEAMS]>) -> Option<&'a [f32; BEAMS]> {
+        if self.stream_lost(tick) { None } else { scan }
     }
 
     /// A short label: `none`, `oldest3 (window)`, `middle (stream)`, `random 0.1`.

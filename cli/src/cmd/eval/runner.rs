@@ -2,7 +2,8 @@
 //!
 //! Trials are independent and each has its own seed, so the results do not depend on how many
 //! threads run them or in which order; the longest trials start first so that the cores finish
-//! together.
+//! together. A [`RunObserver`] (the MCAP logs of `mmae eval --mcap`) watches each trial's steps
+//! and its result without changing them.
 
 use super::driver::{Driver, engine_config, ticks_of};
 use super::missing::Missing;
@@ -11,7 +12,7 @@ use anyhow::{Result, anyhow};
 use indicatif::ProgressBar;
 use mmae_engine::{Mode, Precision};
 use mmae_sim::robot::ActuatorDynamics;
-use mmae_sim::trial::{TrialConfig, run_trial};
+use mmae_sim::trial::{TrialConfig, TrialObserver, run_trial_observed};
 use mmae_sim::{Body, Grid, Pose};
 use mmae_weights::Model;
 use std::sync::Mutex;
@@ -61,8 +62,30 @@ pub fn trial_seed(seed: u64, index: usize) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Runs one trial, counting its ticks on `progress`.
-pub fn run_job(job: &Job<'_>, progress: &ProgressBar) -> Result<TrialRecord> {
+/// Watches the trials of a run: gives each trial its own [`StepLog`], or none.
+pub trait RunObserver: Sync {
+    /// The log of trial `index` (its job's place in the run's list), created on the thread that
+    /// runs it; `None` leaves the trial unwatched.
+    fn trial<'s>(&'s self, index: usize, job: &Job<'_>) -> Result<Option<Box<dyn StepLog + 's>>>;
+}
+
+/// Watches one trial: every step (as a [`TrialObserver`]), then its end.
+pub trait StepLog: TrialObserver {
+    /// The trial ended with the robot at `final_pose` and the result `record`.
+    fn finish(self: Box<Self>, final_pose: &Pose, record: &TrialRecord) -> Result<()>;
+}
+
+/// No observer: the trials run unwatched.
+pub struct Unwatched;
+
+impl RunObserver for Unwatched {
+    fn trial<'s>(&'s self, _index: usize, _job: &Job<'_>) -> Result<Option<Box<dyn StepLog + 's>>> {
+        Ok(None)
+    }
+}
+
+/// Runs one trial, counting its ticks on `progress`; `log`, if any, sees its steps and its end.
+pub fn run_job(job: &Job<'_>, progress: &ProgressBar, log: Option<Box<dyn StepLog + '_>>) -> Result<TrialRecord> {
     let config = engine_config(job.mode, job.precision, job.confidence);
     let mut driver = Driver::new(job.model, config, job.missing, job.dropout_policy, progress)
         .map_err(|e| anyhow!("{} engine: {e}", job.mode.label()))?;
@@ -74,10 +97,20 @@ pub fn run_job(job: &Job<'_>, progress: &ProgressBar) -> Result<TrialRecord> {
     trial.trajectory_stride = job.trajectory_stride;
     trial.robot.dynamics = job.dynamics.then(ActuatorDynamics::default);
     trial.robot.body = job.body;
-    let outcome = run_trial(job.grid, &mut driver, &trial);
+    let mut log = log;
+    let observer: &mut dyn TrialObserver = match log.as_deref_mut() {
+        Some(log) => log,
+        None => &mut (),
+    };
+    let outcome = run_trial_observed(job.grid, &mut driver, &trial, observer);
     // A trial that ended early still counts as its whole cap on the bar.
     progress.inc(ticks_of(job.cap_s).saturating_sub(driver.reported()));
-    Ok(TrialRecord::from_outcome(job.start, outcome))
+    let final_pose = outcome.final_pose;
+    let record = TrialRecord::from_outcome(job.start, outcome);
+    if let Some(log) = log {
+        log.finish(&final_pose, &record)?;
+    }
+    Ok(record)
 }
 
 /// Control ticks of all jobs at their caps: the length of the progress bar.
@@ -87,6 +120,16 @@ pub fn total_ticks(jobs: &[Job<'_>]) -> u64 {
 
 /// Runs every job on `threads` threads (0: one per core); results in the order of `jobs`.
 pub fn run_all(jobs: &[Job<'_>], threads: usize, progress: &ProgressBar) -> Result<Vec<TrialRecord>> {
+    run_all_observed(jobs, threads, progress, &Unwatched)
+}
+
+/// As [`run_all`], each trial watched by the log `observer` gives it; the results are the same.
+pub fn run_all_observed(
+    jobs: &[Job<'_>],
+    threads: usize,
+    progress: &ProgressBar,
+    observer: &dyn RunObserver,
+) -> Result<Vec<TrialRecord>> {
     let threads = match threads {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         n => n,
@@ -102,7 +145,8 @@ pub fn run_all(jobs: &[Job<'_>], threads: usize, progress: &ProgressBar) -> Resu
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&index) = order.get(k) else { break };
-                    let record = run_job(&jobs[index], progress);
+                    let record =
+                        observer.trial(index, &jobs[index]).and_then(|log| run_job(&jobs[index], progress, log));
                     let failed = record.is_err();
                     results.lock().expect("no thread panics holding the results")[index] = Some(record);
                     if failed {
