@@ -210,11 +210,17 @@ impl Bridge {
     /// A bridge started with `--model model`.
     fn spawn_as(name: &str, port: &str, dir: &Path, model: &str) -> Bridge {
         let prefix = format!("test-bridge-{}-{}", std::process::id(), name);
-        let config = dir.join("motor-bridge.toml");
         // A controller name of its own, so a dead controller of another test cannot stop this one.
+        Self::spawn_watching(name, port, dir, model, &format!("{prefix}-controller"))
+    }
+
+    /// A bridge started with `--model model` that watches controllers named `controller`.
+    fn spawn_watching(name: &str, port: &str, dir: &Path, model: &str, controller: &str) -> Bridge {
+        let prefix = format!("test-bridge-{}-{}", std::process::id(), name);
+        let config = dir.join("motor-bridge.toml");
         std::fs::write(
             &config,
-            format!("[watchdog]\ncontroller_node = \"{prefix}-controller\"\n[connection]\nreconnect_max_s = 1.0\n"),
+            format!("[watchdog]\ncontroller_node = \"{controller}\"\n[connection]\nreconnect_max_s = 1.0\n"),
         )
         .unwrap();
         let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
@@ -547,6 +553,48 @@ fn dead_nodes_named(name: &str) -> usize {
     dead
 }
 
+/// A stand-in controller process named `node`, publishing 0.2 m/s under `prefix`.
+fn spawn_helper_controller(node: &str, prefix: &str) -> Child {
+    Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "helper_controller", "--ignored", "--nocapture"])
+        .env(HELPER_NODE, node)
+        .env(HELPER_PREFIX, prefix)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn a_killed_controller_of_another_robot_does_not_stop_this_one() {
+    // Two robots on one machine, each controller named as the daemon names it: the bridge
+    // must watch only the controllers at its own command service.
+    let dir = tempfile::tempdir().unwrap();
+    let (emu, port) = pty_emulator(dir.path());
+    let shared = format!("test-shared-{}-controller", std::process::id());
+    let bridge = Bridge::spawn_watching("mine", &port, dir.path(), "p3dx", &shared);
+    let mine = format!("test-bridge-{}-mine", std::process::id());
+    let other = format!("test-bridge-{}-other", std::process::id());
+    assert!(wait_until(Duration::from_secs(5), || open_and_enabled(&emu)), "log:\n{}", bridge.log_text());
+    let mut controller = spawn_helper_controller(&shared, &mine);
+    let mut stranger = spawn_helper_controller(&shared, &other);
+    let driven = wait_until(Duration::from_secs(10), || near(emu.world().emu.commanded().0, 0.2, 1e-9));
+    assert!(driven, "the stand-in controller never drove the robot; log:\n{}", bridge.log_text());
+    // Long enough for node checks (every 0.5 s) to see both alive.
+    std::thread::sleep(Duration::from_millis(600));
+    stranger.kill().unwrap();
+    stranger.wait().unwrap();
+    // Three node checks later this robot still drives.
+    let stopped = wait_until(Duration::from_millis(1600), || emu.world().emu.commanded() != (0.2, 0.0));
+    let log = bridge.log_text();
+    controller.kill().unwrap();
+    controller.wait().unwrap();
+    assert!(!stopped, "another robot's dead controller stopped this one; log:\n{log}");
+    assert!(!log.contains("is dead") && !log.contains("is gone"), "{log}");
+    // Its own controller's death still stops it.
+    assert!(wait_until(Duration::from_secs(2), || emu.world().emu.commanded() == (0.0, 0.0)), "{}", bridge.log_text());
+}
+
 #[test]
 fn a_killed_controller_is_found_dead_and_cleaned_up() {
     let dir = tempfile::tempdir().unwrap();
@@ -555,14 +603,7 @@ fn a_killed_controller_is_found_dead_and_cleaned_up() {
     let prefix = format!("test-bridge-{}-dead", std::process::id());
     let controller = format!("{prefix}-controller");
     assert!(wait_until(Duration::from_secs(5), || open_and_enabled(&emu)), "log:\n{}", bridge.log_text());
-    let mut helper = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "helper_controller", "--ignored", "--nocapture"])
-        .env(HELPER_NODE, &controller)
-        .env(HELPER_PREFIX, &prefix)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut helper = spawn_helper_controller(&controller, &prefix);
     let driven = wait_until(Duration::from_secs(10), || near(emu.world().emu.commanded().0, 0.2, 1e-9));
     // Long enough for a node check (every 0.5 s) to see the stand-in alive.
     std::thread::sleep(Duration::from_millis(600));

@@ -41,6 +41,9 @@ flag_set! {
         FROM_REPLAY = 1;
         /// The scan came from the device emulator, not from a real LMS200.
         FROM_EMULATOR = 2;
+        /// The scan is a robot simulator's laser (MobileSim, AMRISim), published by the motor
+        /// bridge from the simulator's laser packets.
+        SIMULATED = 3;
     }
 }
 

@@ -70,6 +70,22 @@ pub struct EmulatorConfig {
     pub arcos_pty: Option<PathBuf>,
     /// Address to serve ARCOS on over TCP (MobileSim's is 127.0.0.1:8101); `None`: no TCP.
     pub arcos_tcp: Option<SocketAddr>,
+    /// How the simulated laser's packets go out, for tests of their receivers.
+    pub sim_laser: SimLaserOptions,
+}
+
+/// How the simulator's laser packets (0x60, 0x61) go out: by default as MobileSim sends them,
+/// the sweep the client asked for in as few packets as fit; the rest are for tests of a
+/// receiver (a sweep over many packets, a packet lost, a simulator set up otherwise).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SimLaserOptions {
+    /// Readings in one packet at most [default: as many as fit].
+    pub packet_readings: Option<usize>,
+    /// Leave out this packet (0-based) of every sweep.
+    pub lose_packet: Option<usize>,
+    /// Send this many readings a sweep whatever the client asked for (over the same field of
+    /// view), as a simulator configured with another resolution does.
+    pub readings: Option<usize>,
 }
 
 /// The serial line of one emulated device.
@@ -119,6 +135,7 @@ pub struct Emulator {
     ranges: [f32; BEAMS],
     /// CLOCK_MONOTONIC at emulator time 0, for the stamps of the sweep reports.
     mono_origin_ns: u64,
+    sim_laser: SimLaserOptions,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -252,6 +269,7 @@ impl Emulator {
             counters: Counters::default(),
             ranges: [0.0; BEAMS],
             mono_origin_ns: 0,
+            sim_laser: config.sim_laser,
         })
     }
 
@@ -466,8 +484,13 @@ impl Emulator {
             let extended = request.mode == 2;
             let total = ranges_mm.len().min(usize::from(u16::MAX)) as u16;
             let pose_fields = ((pose.x * 1e3) as i16, (pose.y * 1e3) as i16, pose.theta.to_degrees().round() as i16);
-            for (k, chunk) in ranges_mm.chunks(LaserPacket::max_readings(extended)).enumerate() {
-                let first = (k * LaserPacket::max_readings(extended)) as u16;
+            let fit = LaserPacket::max_readings(extended);
+            let per_packet = self.sim_laser.packet_readings.map_or(fit, |n| n.clamp(1, fit));
+            for (k, chunk) in ranges_mm.chunks(per_packet).enumerate() {
+                if self.sim_laser.lose_packet == Some(k) {
+                    continue;
+                }
+                let first = (k * per_packet) as u16;
                 let packet = LaserPacket { total, first, ranges_mm: chunk.to_vec(), extended };
                 let _ = packet.encode(pose_fields, out);
             }
@@ -494,6 +517,22 @@ impl Emulator {
         let pose = self.base.laser_pose();
         let max = self.laser.config().range_max_m;
         let to_mm = |r: f64| (r.clamp(0.0, max) * 1e3).round() as u16;
+        if let Some(n) = self.sim_laser.readings {
+            // A simulator set up with its own resolution: n readings over the field asked for.
+            let (start, end) = (f64::from(request.fov_start_deg), f64::from(request.fov_end_deg));
+            let step = if n > 1 { (end - start) / (n - 1) as f64 } else { 0.0 };
+            return (0..n)
+                .map(|i| {
+                    let a = pose.theta + (start + step * i as f64).to_radians();
+                    to_mm(mmae_sim::laser::cast_ray(
+                        &self.world.grid,
+                        pose.position(),
+                        DVec2::new(a.cos(), a.sin()),
+                        max,
+                    ))
+                })
+                .collect();
+        }
         if *request == (SimLaserRequest { mode: request.mode, ..SimLaserRequest::default() }) {
             self.laser.scan_noisy(&self.world.grid, &pose, &mut self.rng, &mut self.ranges);
             return self.ranges.iter().map(|&r| to_mm(f64::from(r))).collect();

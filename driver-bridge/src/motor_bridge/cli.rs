@@ -9,7 +9,6 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use mmae_ipc::clock::MonotonicClock;
 use mmae_ipc::daemon;
-use sd_notify::NotifyState;
 
 /// Connects to a Pioneer P3-DX (ARCOS firmware) on a serial port, or to MobileSim/AMRISim or
 /// the mmae emulator over TCP, and drives it with the velocity commands published on
@@ -22,8 +21,18 @@ use sd_notify::NotifyState;
 /// synchronised again. On a serial line it switches to 38400 baud with HOSTBAUD when the robot
 /// offers it, as ARIA does.
 ///
-/// Under systemd (Type=notify) it reports READY=1 once iceoryx2 is up, WATCHDOG=1 every cycle
-/// and STATUS= once a second. SIGTERM or SIGINT send VEL 0, RVEL 0, ENABLE 0 and CLOSE to the
+/// With --sim-laser (MobileSim, AMRISim, or `mmae emulate --arcos-tcp`) it also asks the
+/// simulator for its laser and true pose when the connection opens, and publishes each sweep
+/// on `mmae/scan` as the laser driver publishes an LMS200's (181 beams from -90 to +90
+/// degrees, flagged SIMULATED, stamped at reception; a sweep of another size is refused) and
+/// the true pose on `mmae/ground_truth`, so `mmae-controller` drives the simulated robot with
+/// no laser driver:
+///
+///   mmae-motor-bridge --port 127.0.0.1:8101 --sim-laser --sim-start 0,0,0
+///   mmae-controller
+///
+/// Under systemd (Type=notify) it reports READY=1 once iceoryx2 is up, WATCHDOG=1 at most every
+/// 250 ms and STATUS= once a second, from fixed buffers on a socket opened once. SIGTERM or SIGINT send VEL 0, RVEL 0, ENABLE 0 and CLOSE to the
 /// robot and exit 0.
 #[derive(Debug, Parser)]
 #[command(name = "mmae-motor-bridge", version)]
@@ -48,6 +57,14 @@ struct Args {
     /// Prefix of the iceoryx2 service names (overrides the config file).
     #[arg(long)]
     service_prefix: Option<String>,
+    /// The robot is a simulator's: publish its laser on mmae/scan and its true pose on
+    /// mmae/ground_truth (the config key sim_laser).
+    #[arg(long)]
+    sim_laser: bool,
+    /// With --sim-laser: place the simulated robot at x,y (metres) and theta (degrees) with
+    /// SIM_SET_POSE when the first connection opens.
+    #[arg(long, value_name = "X,Y,DEG", requires = "sim_laser", allow_hyphen_values = true, value_parser = parse_pose)]
+    sim_start: Option<(f64, f64, f64)>,
     /// Print the default configuration with the meaning of every key, and exit.
     #[arg(long)]
     print_config: bool,
@@ -58,6 +75,16 @@ struct Args {
 }
 
 const DEFAULT_CONFIG: &str = "/etc/mmae/motor-bridge.toml";
+
+/// `x,y,theta_degrees` to metres and radians.
+fn parse_pose(s: &str) -> Result<(f64, f64, f64), String> {
+    let v: Vec<f64> =
+        s.split(',').map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}"))).collect::<Result<_, _>>()?;
+    match v[..] {
+        [x, y, deg] if v.iter().all(|x| x.is_finite()) => Ok((x, y, deg.to_radians())),
+        _ => Err(format!("expected x,y,theta_degrees, got {s:?}")),
+    }
+}
 
 fn load_config(args: &Args) -> Result<BridgeConfig> {
     let mut config = daemon::load_config(args.config.as_deref(), DEFAULT_CONFIG, |text| {
@@ -75,6 +102,7 @@ fn load_config(args: &Args) -> Result<BridgeConfig> {
     if let Some(prefix) = &args.service_prefix {
         config.service_prefix = prefix.clone();
     }
+    config.sim_laser |= args.sim_laser;
     config.validate().context("the configuration with the command-line options")?;
     Ok(config)
 }
@@ -109,16 +137,20 @@ fn run(args: Args) -> Result<()> {
     // SIGTERM and SIGINT only raise a flag; the loop stops and closes the robot, then exits.
     let terminate = daemon::stop_on_signals()?;
     let services = daemon::services(&config.service_prefix).context("the service prefix")?;
-    let ports = Ports::open(&services).context("opening the iceoryx2 services")?;
+    let ports = Ports::open(&services, config.sim_laser).context("opening the iceoryx2 services")?;
     let mut bridge = Bridge::new(config.clone(), &ports, MonotonicClock)?;
+    if let Some((x, y, theta)) = args.sim_start {
+        bridge.place_simulated_robot(x, y, theta);
+    }
     tracing::info!(
         port = %config.port,
         model = %config.model,
         baud = config.baud,
+        sim_laser = config.sim_laser,
         prefix = services.prefix(),
         "motor bridge running"
     );
-    let _ = sd_notify::notify(&[NotifyState::Ready, NotifyState::Status("running, connecting to the robot")]);
+    bridge.notify_ready("running, connecting to the robot");
     let closed = bridge.run(&terminate);
     if let Some(why) = bridge.refusal() {
         anyhow::bail!("refused the robot on {}: {why}", config.port);

@@ -26,6 +26,11 @@ pub struct BridgeConfig {
     pub period_s: f64,
     /// Battery voltage below which odometry carries LOW_BATTERY, volts.
     pub low_battery_v: f32,
+    /// The robot is a simulator's (MobileSim, AMRISim, the emulator's ARCOS port): ask it for
+    /// its laser (181 readings, -90..+90 degrees at 1 degree) and its true pose when the
+    /// connection opens, and publish them on `mmae/scan` (flagged SIMULATED) and
+    /// `mmae/ground_truth`, so no laser driver is needed.
+    pub sim_laser: bool,
     /// Velocity and acceleration limits.
     pub limits: LimitsConfig,
     /// The command watchdog.
@@ -103,6 +108,7 @@ impl Default for BridgeConfig {
             service_prefix: String::new(),
             period_s: 0.1,
             low_battery_v: 11.5,
+            sim_laser: false,
             limits: LimitsConfig::default(),
             watchdog: WatchdogConfig::default(),
             connection: ConnectionConfig::default(),
@@ -291,6 +297,9 @@ impl BridgeConfig {
              period_s = {}\n\
              # Battery voltage below which odometry carries LOW_BATTERY, volts.\n\
              low_battery_v = {}\n\
+             # A simulator's robot (MobileSim, AMRISim): publish its laser on mmae/scan (flagged\n\
+             # SIMULATED, 181 beams from -90 to +90 degrees) and its true pose on mmae/ground_truth.\n\
+             sim_laser = {}\n\
              \n\
              [limits]\n\
              # Largest linear velocity sent either way, m/s (P3-DX maximum 2.2).\n\
@@ -341,6 +350,7 @@ impl BridgeConfig {
             d.service_prefix,
             d.period_s,
             d.low_battery_v,
+            d.sim_laser,
             l.max_linear_mps,
             l.max_angular_rps,
             l.max_linear_accel_mps2,

@@ -18,6 +18,7 @@
 use crate::arcos::command::{self, Command, id};
 use crate::arcos::config_packet::{ConfigPacket, ConfigPacketError, TYPE_CONFIG};
 use crate::arcos::packet::{FrameError, Packet, PacketParser, ParserStats};
+use crate::arcos::sim::{LaserPacket, SimPacketError, SimStat, TYPE_SIMSTAT};
 use crate::arcos::sip::{self, SipError, StandardSip};
 
 use super::config::ConnectionConfig;
@@ -132,6 +133,12 @@ pub enum Event {
     BadSip(SipError),
     /// A CONFIGpac that did not decode.
     BadConfig(ConfigPacketError),
+    /// A laser packet of a simulator (0x60 or 0x61): part of a sweep.
+    SimLaser(LaserPacket),
+    /// A SIMSTAT packet of a simulator: the robot's true pose.
+    SimStat(SimStat),
+    /// A simulator packet that did not decode.
+    BadSimPacket(SimPacketError),
     /// The caller must set its serial line to this rate, after writing what is queued (the
     /// HOSTBAUD), then send a PULSE.
     SetBaud {
@@ -393,6 +400,10 @@ impl State {
                         }
                         Err(e) => events.push(Event::BadConfig(e)),
                     }
+                } else if self.phase == Phase::Open && LaserPacket::is_laser(packet.id) {
+                    events.push(LaserPacket::decode(packet).map_or_else(Event::BadSimPacket, Event::SimLaser));
+                } else if self.phase == Phase::Open && packet.id == TYPE_SIMSTAT {
+                    events.push(SimStat::decode(packet).map_or_else(Event::BadSimPacket, Event::SimStat));
                 }
             }
         }

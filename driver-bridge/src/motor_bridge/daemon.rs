@@ -11,16 +11,16 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use iceoryx2::config::Config as IoxConfig;
 use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::NodeView;
-use iceoryx2::prelude::{CallbackProgression, Node, NodeState, ipc};
+use iceoryx2::prelude::{CallbackProgression, Node, NodeState, PortFactory, ipc};
 use mmae_ipc::clock::Clock;
+use mmae_ipc::daemon::Notifier;
 use mmae_ipc::{
-    ControlMode, LifecycleState, NodeStatus, Odometry, Publisher, Services, Subscriber, VelocityCommand, cmd_flags,
-    create_node, node_names, open_cmd_vel, open_cmd_vel_executed, open_odom, open_status, status_flags,
+    ControlMode, GroundTruth, LaserScan, LifecycleState, NodeStatus, Odometry, Publisher, Services, Subscriber, Topic,
+    VelocityCommand, cmd_flags, create_node, node_names, open_cmd_vel, open_cmd_vel_executed, open_ground_truth,
+    open_odom, open_scan, open_status, status_flags,
 };
-use sd_notify::NotifyState;
 
 use crate::arcos::{ConversionFactors, OdometryIntegrator};
 use crate::backoff::Backoff;
@@ -31,6 +31,7 @@ use super::connection::{Connection, Event, RobotIdentity};
 use super::limits::VelocityLimiter;
 use super::odom::{OdomContext, odometry_from_sip};
 use super::output::{Output, OutputPolicy, to_arcos_units};
+use super::sim_laser::{self, SimLaser};
 use super::watchdog::{CommandWatchdog, Decision};
 use crate::arcos::ModelSetting;
 
@@ -40,6 +41,11 @@ pub const LINK_READ_TIMEOUT: Duration = Duration::from_millis(10);
 const HOLD_ZERO_NS: u64 = 1_000_000_000;
 /// Status reports go out this often.
 const STATUS_PERIOD_NS: u64 = 1_000_000_000;
+/// With `sim_laser`, a connection that brings no sweep for this long after opening is not a
+/// simulator's (or its laser is off): said once per connection.
+const SIM_LASER_SILENT_NS: u64 = 2_000_000_000;
+/// A refused sweep is logged at most this often.
+const SIM_REFUSAL_LOG_NS: u64 = 5_000_000_000;
 
 /// Errors setting up the daemon.
 #[derive(Debug, thiserror::Error)]
@@ -62,6 +68,8 @@ pub enum DaemonError {
 pub struct Ports {
     /// Keeps the node alive; other processes see it in `Node::list`.
     pub node: Node<ipc::Service>,
+    /// The command service: its nodes are the controllers this bridge obeys.
+    pub cmd_vel: Topic<VelocityCommand>,
     /// Commands in.
     pub commands: Subscriber<VelocityCommand>,
     /// Odometry out.
@@ -70,19 +78,39 @@ pub struct Ports {
     pub executed: Publisher<VelocityCommand>,
     /// Status out.
     pub status: Publisher<NodeStatus>,
+    /// With `sim_laser`: the simulator's laser and true pose out.
+    pub sim: Option<SimPorts>,
+}
+
+/// Where a simulator's laser and true pose go.
+pub struct SimPorts {
+    /// The sweeps, as scans (mmae/scan).
+    pub scans: Publisher<LaserScan>,
+    /// SIMSTAT's true pose (mmae/ground_truth).
+    pub truth: Publisher<GroundTruth>,
 }
 
 impl Ports {
     /// Opens every service under `services`, with iceoryx2's signal handling off (the daemon
-    /// handles SIGTERM itself, so it can stop and close the robot first).
-    pub fn open(services: &Services) -> Result<Self, DaemonError> {
+    /// handles SIGTERM itself, so it can stop and close the robot first); with `sim_laser`,
+    /// the scan and ground-truth services too.
+    pub fn open(services: &Services, sim_laser: bool) -> Result<Self, DaemonError> {
         let node = create_node(Some(node_names::MOTOR_BRIDGE)).map_err(|e| DaemonError::Node(e.to_string()))?;
-        let commands = open_cmd_vel(&node, services)?.subscriber().map_err(|e| DaemonError::Port(e.to_string()))?;
+        let cmd_vel = open_cmd_vel(&node, services)?;
+        let commands = cmd_vel.subscriber().map_err(|e| DaemonError::Port(e.to_string()))?;
         let odometry = open_odom(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;
         let status = open_status(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;
         let executed =
             open_cmd_vel_executed(&node, services)?.publisher().map_err(|e| DaemonError::Port(e.to_string()))?;
-        Ok(Self { node, commands, odometry, executed, status })
+        let port = |e: &dyn std::fmt::Display| DaemonError::Port(e.to_string());
+        let sim = match sim_laser {
+            false => None,
+            true => Some(SimPorts {
+                scans: open_scan(&node, services)?.publisher().map_err(|e| port(&e))?,
+                truth: open_ground_truth(&node, services)?.publisher().map_err(|e| port(&e))?,
+            }),
+        };
+        Ok(Self { node, cmd_vel, commands, odometry, executed, status, sim })
     }
 }
 
@@ -138,6 +166,18 @@ pub struct Bridge<'p, C: Clock> {
     /// Mode of the newest command, carried into the executed commands.
     last_mode: u8,
     executed_seq: u64,
+    /// With `sim_laser`: the simulator's sweeps and true pose.
+    sim: Option<SimLaser>,
+    /// Where to place a simulated robot (SIM_SET_POSE) when the first connection opens.
+    sim_start: Option<(f64, f64, f64)>,
+    /// When the connection opened and whether a sweep came since, for the silent-laser warning.
+    opened_ns: u64,
+    sweeps_at_open: Option<u64>,
+    last_sim_log_ns: Option<u64>,
+    /// Velocities of the last SIP, for the ground truth.
+    last_velocity: (f32, f32),
+    /// systemd's notify socket, opened once: WATCHDOG=1 and STATUS= from fixed buffers.
+    notifier: Notifier,
 }
 
 fn ns(seconds: f64) -> u64 {
@@ -190,9 +230,22 @@ impl<'p, C: Clock> Bridge<'p, C> {
             last_fault_log_ns: 0,
             last_mode: ControlMode::External as u8,
             executed_seq: 0,
+            sim: config.sim_laser.then(SimLaser::new),
+            sim_start: None,
+            opened_ns: now,
+            sweeps_at_open: None,
+            last_sim_log_ns: None,
+            last_velocity: (0.0, 0.0),
+            notifier: Notifier::from_env(),
             clock,
             config,
         })
+    }
+
+    /// Places the simulated robot at `x_m`, `y_m`, `theta_rad` (SIM_SET_POSE) when the first
+    /// connection opens; later reconnections leave it where it is.
+    pub fn place_simulated_robot(&mut self, x_m: f64, y_m: f64, theta_rad: f64) {
+        self.sim_start = Some((x_m, y_m, theta_rad));
     }
 
     /// Runs until `terminate` is set, then stops and closes the robot; returns
@@ -237,6 +290,7 @@ impl<'p, C: Clock> Bridge<'p, C> {
         let new_command = self.drain_commands(now);
         self.check_controller(now);
         self.drive(now, new_command);
+        self.check_sim_laser(now);
         self.flush();
         if now.saturating_sub(self.last_status_ns) >= STATUS_PERIOD_NS {
             self.publish_status(now, None);
@@ -259,7 +313,7 @@ impl<'p, C: Clock> Bridge<'p, C> {
         self.link = None;
         let now = self.clock.now_ns();
         self.publish_status(now, Some(LifecycleState::Stopped));
-        let _ = sd_notify::notify(&[NotifyState::Stopping, NotifyState::Status("stopped")]);
+        self.notifier.stopping("stopped");
         was_open && delivered
     }
 
@@ -270,18 +324,12 @@ impl<'p, C: Clock> Bridge<'p, C> {
 
     /// A one-line summary for logs and systemd's STATUS=.
     pub fn summary(&self) -> String {
-        let s = self.conn.parser_stats();
-        let state = if self.conn.is_open() { "open" } else { "connecting" };
-        let decision = match self.decision {
-            Decision::Drive { linear_mps, angular_rps } => {
-                format!("driving {linear_mps:.2} m/s {angular_rps:.2} rad/s")
-            }
-            Decision::Stop(reason) => format!("stopped ({})", reason.describe()),
-        };
-        format!(
-            "{} {state}, {decision}; {} reconnects, {} faults, {} bytes dropped, {} packets in",
-            self.endpoint, self.counters.reconnects, self.counters.faults, s.dropped_bytes, s.packets
-        )
+        Summary(self).to_string()
+    }
+
+    /// Tells systemd the bridge is up (READY=1, with a status line).
+    pub fn notify_ready(&mut self, text: &str) {
+        self.notifier.ready(text);
     }
 
     fn try_open(&mut self, now: u64) {
@@ -325,6 +373,9 @@ impl<'p, C: Clock> Bridge<'p, C> {
         self.integrator.reset();
         self.limiter.reset();
         self.policy.reset();
+        if let Some(sim) = &mut self.sim {
+            sim.reset();
+        }
     }
 
     fn log_fault(&mut self, now: u64, message: std::fmt::Arguments<'_>) {
@@ -352,6 +403,10 @@ impl<'p, C: Clock> Bridge<'p, C> {
                         low_battery_v: self.config.low_battery_v,
                     };
                     let msg = odometry_from_sip(&sip, &mut self.integrator, &self.factors, &ctx);
+                    if let Some(sim) = &mut self.sim {
+                        sim.on_sip(&sip);
+                        self.last_velocity = (msg.linear_mps, msg.angular_rps);
+                    }
                     match self.ports.odometry.send(&msg) {
                         Ok(_) => self.counters.messages_out += 1,
                         Err(e) => self.log_fault(now, format_args!("publishing odometry: {e}")),
@@ -379,6 +434,7 @@ impl<'p, C: Clock> Bridge<'p, C> {
                     self.limiter.reset();
                     self.policy.reset();
                     self.status.set_last_error("");
+                    self.start_simulator(now);
                     self.publish_status(now, None);
                 }
                 Event::Config(c) => {
@@ -410,9 +466,79 @@ impl<'p, C: Clock> Bridge<'p, C> {
                 Event::Frame(e) => self.log_fault(now, format_args!("{e}")),
                 Event::BadSip(e) => self.log_fault(now, format_args!("{e}")),
                 Event::BadConfig(e) => self.log_fault(now, format_args!("{e}")),
+                Event::SimLaser(packet) => self.on_sim_laser(&packet, now),
+                Event::SimStat(stat) => self.on_sim_stat(&stat, now),
+                Event::BadSimPacket(e) => self.log_fault(now, format_args!("{e}")),
             }
         }
         self.events = events;
+    }
+
+    /// With `sim_laser`, on opening: sets the simulator's laser up and asks for its true pose;
+    /// places the robot on the first connection if asked to.
+    fn start_simulator(&mut self, now: u64) {
+        let Some(sim) = &self.sim else { return };
+        sim_laser::encode_setup(&mut self.out);
+        self.opened_ns = now;
+        self.sweeps_at_open = Some(sim.sweeps + sim.refused);
+        if let Some((x, y, theta)) = self.sim_start.take() {
+            tracing::info!("placing the simulated robot at ({x:.3} m, {y:.3} m, {:.1} deg)", theta.to_degrees());
+            sim_laser::encode_place(x, y, theta, &mut self.out);
+        }
+        tracing::info!("asked the simulator for its laser (-90..+90 degrees at 1 degree) and true pose");
+    }
+
+    fn on_sim_laser(&mut self, packet: &crate::arcos::sim::LaserPacket, now: u64) {
+        let (Some(sim), Some(ports)) = (&mut self.sim, &self.ports.sim) else { return };
+        let mut refused = None;
+        let mut failed = None;
+        let mut sent = 0;
+        sim.on_packet(packet, now, |update| match update {
+            Ok(scan) => match ports.scans.send(scan) {
+                Ok(_) => sent += 1,
+                Err(e) => failed = Some(e.to_string()),
+            },
+            Err(wrong) => refused = Some(wrong),
+        });
+        self.counters.messages_out += sent;
+        if let Some(e) = failed {
+            self.log_fault(now, format_args!("publishing the simulator's scan: {e}"));
+        }
+        if let Some(wrong) = refused {
+            self.counters.faults += 1;
+            let message = format!("refusing the simulator's laser: {wrong}");
+            self.status.set_last_error(&message);
+            if self.last_sim_log_ns.is_none_or(|t| now.saturating_sub(t) >= SIM_REFUSAL_LOG_NS) {
+                tracing::error!("{message} (this is said at most every 5 s; the controller gets no scans)");
+                self.last_sim_log_ns = Some(now);
+            }
+        }
+    }
+
+    fn on_sim_stat(&mut self, stat: &crate::arcos::sim::SimStat, now: u64) {
+        let (Some(sim), Some(ports)) = (&mut self.sim, &self.ports.sim) else { return };
+        let (v, w) = self.last_velocity;
+        let truth = sim.truth_of(stat, now, v, w);
+        if let Err(e) = ports.truth.send(&truth) {
+            self.log_fault(now, format_args!("publishing the simulator's true pose: {e}"));
+        }
+    }
+
+    /// Says once per connection when `sim_laser` is on and no sweep comes.
+    fn check_sim_laser(&mut self, now: u64) {
+        let (Some(sim), Some(at_open)) = (&self.sim, self.sweeps_at_open) else { return };
+        if sim.sweeps + sim.refused > at_open {
+            self.sweeps_at_open = None;
+        } else if self.conn.is_open() && now.saturating_sub(self.opened_ns) > SIM_LASER_SILENT_NS {
+            let message = format!(
+                "sim_laser is on but {} sent no laser sweep in {} s: is it MobileSim/AMRISim with a laser?",
+                self.endpoint,
+                SIM_LASER_SILENT_NS / 1_000_000_000
+            );
+            tracing::warn!("{message}");
+            self.status.set_last_error(&message);
+            self.sweeps_at_open = None;
+        }
     }
 
     /// Takes the conversion factors of the model the robot reports, or refuses the robot if
@@ -508,7 +634,9 @@ impl<'p, C: Clock> Bridge<'p, C> {
             |details: &Option<iceoryx2::node::NodeDetails>| details.as_ref().is_some_and(|d| d.name().as_str() == name);
         let mut alive = Vec::new();
         let mut dead = Vec::new();
-        let listed = Node::<ipc::Service>::list(IoxConfig::global_config(), |state| {
+        // Only the nodes attached to this robot's command service: a controller of another
+        // robot on the same machine (another service prefix) that dies must not stop this one.
+        let listed = self.ports.cmd_vel.data_service().nodes(|state| {
             match state {
                 NodeState::Alive(view) if named(view.details()) => alive.push(*view.id()),
                 NodeState::Dead(view) if named(view.details()) => dead.push(view),
@@ -576,8 +704,9 @@ impl<'p, C: Clock> Bridge<'p, C> {
                 self.next_cycle_ns += self.period_ns;
                 self.counters.missed_deadlines += 1;
             }
-            let _ = sd_notify::notify(&[NotifyState::Watchdog]);
         }
+        // At most every 250 ms, from a fixed message on the socket opened at start.
+        self.notifier.watchdog(now);
         if !(due || changed || new_command) {
             return;
         }
@@ -676,9 +805,42 @@ impl<'p, C: Clock> Bridge<'p, C> {
             tracing::debug!("publishing status: {e}");
         }
         self.last_status_ns = now;
-        let line = self.summary();
-        let _ = sd_notify::notify(&[NotifyState::Status(&line)]);
-        tracing::debug!("{line}");
+        // Formatted into the notifier's fixed buffer, nothing allocated.
+        let mut notifier = std::mem::replace(&mut self.notifier, Notifier::disabled());
+        notifier.status_with(now, |w| write!(w, "{}", Summary(self)));
+        self.notifier = notifier;
+        tracing::debug!("{}", Summary(self));
+    }
+}
+
+/// The bridge's one-line summary, written where it is wanted without a string of its own.
+struct Summary<'b, 'p, C: Clock>(&'b Bridge<'p, C>);
+
+impl<C: Clock> std::fmt::Display for Summary<'_, '_, C> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let b = self.0;
+        let s = b.conn.parser_stats();
+        let state = if b.conn.is_open() { "open" } else { "connecting" };
+        write!(f, "{} {state}, ", b.endpoint)?;
+        match b.decision {
+            Decision::Drive { linear_mps, angular_rps } => {
+                write!(f, "driving {linear_mps:.2} m/s {angular_rps:.2} rad/s")?
+            }
+            Decision::Stop(reason) => write!(f, "stopped ({reason})")?,
+        }
+        write!(
+            f,
+            "; {} reconnects, {} faults, {} bytes dropped, {} packets in",
+            b.counters.reconnects, b.counters.faults, s.dropped_bytes, s.packets
+        )?;
+        if let Some(sim) = &b.sim {
+            write!(
+                f,
+                "; simulator laser: {} sweeps, {} refused, {} incomplete",
+                sim.sweeps, sim.refused, sim.incomplete
+            )?;
+        }
+        Ok(())
     }
 }
 

@@ -7,6 +7,8 @@
 //!   controller, a stop request);
 //! - [`limits`]: velocity and acceleration limits; [`output`]: VEL/RVEL or PULSE each cycle;
 //! - [`odom`]: SIP to [`mmae_ipc::Odometry`];
+//! - [`sim_laser`]: a simulator's laser packets to [`mmae_ipc::LaserScan`], SIMSTAT to
+//!   [`mmae_ipc::GroundTruth`] (with `sim_laser`, for MobileSim/AMRISim);
 //! - [`config`]: the TOML configuration; [`daemon`]: the loop that ties them to the link and
 //!   iceoryx2; [`cli`]: the `mmae-motor-bridge` command line.
 //!
@@ -21,6 +23,7 @@ pub mod daemon;
 pub mod limits;
 pub mod odom;
 pub mod output;
+pub mod sim_laser;
 pub mod watchdog;
 
 pub use config::BridgeConfig;

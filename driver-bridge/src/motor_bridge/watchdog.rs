@@ -37,12 +37,18 @@ impl StopReason {
 
     /// A short description for logs.
     pub fn describe(self) -> String {
+        self.to_string()
+    }
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            StopReason::NoCommand => "no command received yet".into(),
-            StopReason::StaleArrival { age_ns } => format!("no command for {} ms", age_ns / 1_000_000),
-            StopReason::StaleStamp { age_ns } => format!("newest command stamped {} ms ago", age_ns / 1_000_000),
-            StopReason::ControllerDead => "the controller's node is dead or gone".into(),
-            StopReason::StopRequested => "stop requested".into(),
+            StopReason::NoCommand => f.write_str("no command received yet"),
+            StopReason::StaleArrival { age_ns } => write!(f, "no command for {} ms", age_ns / 1_000_000),
+            StopReason::StaleStamp { age_ns } => write!(f, "newest command stamped {} ms ago", age_ns / 1_000_000),
+            StopReason::ControllerDead => f.write_str("the controller's node is dead or gone"),
+            StopReason::StopRequested => f.write_str("stop requested"),
         }
     }
 }
