@@ -1,6 +1,7 @@
 //! Starting the robot stack's processes from this executable: the emulator (`mmae emulate`)
 //! and the daemons (`mmae __daemon NAME`, the same code as the installed binaries), for
-//! `mmae demo` and `mmae bench stack`: [`launch`] starts the whole emulated stack.
+//! `mmae demo` and `mmae bench stack`: [`launch`] starts the whole emulated stack,
+//! [`launch_on_simulator`] the bridge and controller against MobileSim or AMRISim.
 
 use std::ffi::OsString;
 use std::io::{BufRead, BufReader};
@@ -188,16 +189,16 @@ pub struct StackOptions {
     pub prefix: String,
 }
 
-/// The emulated stack, running: stopped in order (controller, bridge, driver, emulator) by
+/// The stack, running: stopped in order (controller, bridge, driver, emulator) by
 /// [`stop`](RunningStack::stop) or when dropped.
 pub struct RunningStack {
-    /// The emulator's JSON reports.
+    /// The emulator's JSON reports (none on a simulator: nothing sends any).
     pub reports: mpsc::Receiver<Value>,
     /// The daemons, bridge first.
     pub daemons: Vec<Process>,
-    emulator: Process,
+    emulator: Option<Process>,
     emulator_stdin: Option<ChildStdin>,
-    _ports: RemoveDir,
+    _ports: Option<RemoveDir>,
 }
 
 impl RunningStack {
@@ -212,7 +213,9 @@ impl RunningStack {
         if let Some(mut stdin) = self.emulator_stdin.take() {
             let _ = std::io::Write::write_all(&mut stdin, b"quit\n");
         }
-        self.emulator.stop(Duration::from_secs(3));
+        if let Some(emulator) = &mut self.emulator {
+            emulator.stop(Duration::from_secs(3));
+        }
     }
 }
 
@@ -239,28 +242,40 @@ pub fn launch(options: &StackOptions, logs: &Path) -> Result<RunningStack> {
         emulate.extend(["--start".into(), format!("{},{},{}", start.x, start.y, start.theta.to_degrees()).into()]);
     }
     let (emulator, emulator_stdin, reports) = start_emulator(&emulate, logs)?;
-    let with_prefix = |mut v: Vec<OsString>| {
-        v.extend(["--service-prefix".into(), options.prefix.clone().into()]);
-        v
-    };
     let baud = options.lms_baud.bits_per_second().to_string();
     let daemons = vec![
-        start_daemon("motor-bridge", &with_prefix(vec!["--port".into(), p3dx.into()]), logs)?,
+        start_daemon("motor-bridge", &with_prefix(options, vec!["--port".into(), p3dx.into()]), logs)?,
         start_daemon(
             "laser-driver",
-            &with_prefix(vec!["--port".into(), lms.into(), "--baud".into(), baud.into()]),
+            &with_prefix(options, vec!["--port".into(), lms.into(), "--baud".into(), baud.into()]),
             logs,
         )?,
-        start_daemon(
-            "controller",
-            &with_prefix(vec![
-                "--weights".into(),
-                options.weights.clone().into(),
-                "--mode".into(),
-                options.mode.into(),
-            ]),
-            logs,
-        )?,
+        start_controller(options, logs)?,
     ];
-    Ok(RunningStack { reports, daemons, emulator, emulator_stdin, _ports: remove })
+    Ok(RunningStack { reports, daemons, emulator: Some(emulator), emulator_stdin, _ports: Some(remove) })
+}
+
+/// Starts the motor bridge with `--sim-laser` on a running MobileSim or AMRISim at `address`
+/// (placing its robot at `options.start` if given), then the controller; no emulator, no laser
+/// driver: the simulator's laser comes through the bridge.
+pub fn launch_on_simulator(address: &str, options: &StackOptions, logs: &Path) -> Result<RunningStack> {
+    let mut bridge: Vec<OsString> = vec!["--port".into(), address.into(), "--sim-laser".into()];
+    if let Some(start) = options.start {
+        bridge.extend(["--sim-start".into(), format!("{},{},{}", start.x, start.y, start.theta.to_degrees()).into()]);
+    }
+    let daemons =
+        vec![start_daemon("motor-bridge", &with_prefix(options, bridge), logs)?, start_controller(options, logs)?];
+    // No reports: the sender is gone, so a reader sees the channel closed at once.
+    let (_, reports) = mpsc::channel();
+    Ok(RunningStack { reports, daemons, emulator: None, emulator_stdin: None, _ports: None })
+}
+
+fn with_prefix(options: &StackOptions, mut args: Vec<OsString>) -> Vec<OsString> {
+    args.extend(["--service-prefix".into(), options.prefix.clone().into()]);
+    args
+}
+
+fn start_controller(options: &StackOptions, logs: &Path) -> Result<Process> {
+    let args = vec!["--weights".into(), options.weights.clone().into(), "--mode".into(), options.mode.into()];
+    start_daemon("controller", &with_prefix(options, args), logs)
 }

@@ -10,12 +10,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use mmae_ipc::{Services, VelocityCommand, cmd_flags, open_cmd_vel};
-use mmae_sim::World;
 use mmae_sim::render::{RenderOptions, Track, render_png};
 use mmae_sim::trajectory::TrajectoryPoint;
-use serde_json::Value;
+use mmae_sim::{Grid, World};
 
-use crate::stack::{LmsBaud, LmsOutput, Process, StackOptions, launch};
+use super::demo_watch::{Seen, TopicWatch, Watch};
+use crate::stack::{LmsBaud, LmsOutput, Process, StackOptions, launch, launch_on_simulator};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum ModeArg {
@@ -49,11 +49,30 @@ impl ModeArg {
 /// mmae-motor-bridge binaries (started from this executable, so `cargo run --bin mmae` is
 /// all that needs building), under a service prefix of their own, so a demo never talks to a
 /// robot's services.
+///
+/// With --mobilesim HOST:PORT it drives a robot of a running MobileSim or AMRISim instead: the
+/// motor bridge (with --sim-laser: the simulator's laser as the scans, its SIMSTAT as the true
+/// pose) and the controller, no emulator and no laser driver. The robot is placed at --start
+/// with SIM_SET_POSE if given; the pose shown is the simulator's true pose while it answers
+/// SIM_STAT, else odometry; a pressed bumper or a stalled wheel counts as a collision.
+///
+/// --json ends the run with one JSON object on standard output (the rest goes to standard
+/// error): source, duration_s, distance_m, mean_speed_mps, collided, scans, commands.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// World: a built-in name (see `mmae worlds`), a map_server YAML file or an ARIA .map file.
-    #[arg(long, default_value = "short")]
-    world: String,
+    /// World: a built-in name (see `mmae worlds`), a map_server YAML file or an ARIA .map file
+    /// [default: short; with --mobilesim none, the simulator has its own map: give the same
+    /// map to draw the trajectory on it].
+    #[arg(long)]
+    world: Option<String>,
+    /// Drive a robot of a running MobileSim or AMRISim at this address (MobileSim listens on
+    /// 127.0.0.1:8101) instead of the emulator.
+    #[arg(long, value_name = "HOST:PORT", conflicts_with_all = ["noise", "lms_baud", "lms_output"])]
+    mobilesim: Option<String>,
+    /// End with one JSON object on standard output: source, duration_s, distance_m,
+    /// mean_speed_mps, collided, scans, commands.
+    #[arg(long)]
+    json: bool,
     /// How to run the model.
     #[arg(long, value_enum, default_value = "smae")]
     mode: ModeArg,
@@ -67,7 +86,8 @@ pub struct Args {
     /// Laser range noise of the emulated LMS200, standard deviation in metres.
     #[arg(long, default_value_t = 0.0)]
     noise: f64,
-    /// Start pose as x,y,theta_degrees [default: the world's first starting pose].
+    /// Start pose as x,y,theta_degrees [default: the world's first starting pose; with
+    /// --mobilesim: where the simulator has the robot].
     #[arg(long, value_parser = super::parse_pose, allow_hyphen_values = true)]
     start: Option<mmae_sim::Pose>,
     /// Output folder for the trajectory PNG, its CSV, the processes' logs and run.mcap (the
@@ -100,7 +120,15 @@ pub fn run(args: Args) -> Result<()> {
     if !weights.exists() {
         bail!("the weights {} do not exist (run from the repository root, or give --weights)", weights.display());
     }
-    let world = World::resolve(&args.world).with_context(|| format!("loading the world {:?}", args.world))?;
+    let world_spec = match (&args.world, &args.mobilesim) {
+        (Some(world), _) => Some(world.clone()),
+        (None, None) => Some("short".to_string()),
+        (None, Some(_)) => None,
+    };
+    let world = match &world_spec {
+        Some(spec) => Some(World::resolve(spec).with_context(|| format!("loading the world {spec:?}"))?),
+        None => None,
+    };
     let logs = args.out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let prefix = format!("demo-{}", std::process::id());
@@ -117,7 +145,7 @@ pub fn run(args: Args) -> Result<()> {
         eprintln!("demo: Foxglove: Open connection, Foxglove WebSocket, ws://{}", args.listen);
     }
     let options = StackOptions {
-        world: args.world.clone(),
+        world: world_spec.clone().unwrap_or_default(),
         start: args.start,
         noise: args.noise,
         mode: args.mode.name(),
@@ -127,23 +155,45 @@ pub fn run(args: Args) -> Result<()> {
         status_period_s: 0.1,
         prefix: prefix.clone(),
     };
-    let mut stack = launch(&options, &logs)?;
-    eprintln!(
-        "demo: {} in {}, weights {}, LMS200 at {} baud ({}); processes {}, logs in {}",
-        args.mode.name(),
-        world.name,
-        weights.display(),
-        args.lms_baud.bits_per_second(),
-        args.lms_output.timing(),
-        stack.daemons.iter().map(|p| format!("{} (pid {})", p.name, p.child.id())).collect::<Vec<_>>().join(", "),
-        logs.display()
-    );
-
     let services = Services::new(&prefix)?;
+    let processes = |stack: &crate::stack::RunningStack| {
+        stack.daemons.iter().map(|p| format!("{} (pid {})", p.name, p.child.id())).collect::<Vec<_>>().join(", ")
+    };
+    let (mut stack, mut watch) = match &args.mobilesim {
+        None => {
+            let mut stack = launch(&options, &logs)?;
+            eprintln!(
+                "demo: {} in {}, weights {}, LMS200 at {} baud ({}); processes {}, logs in {}",
+                args.mode.name(),
+                world.as_ref().map_or("?", |w| w.name.as_str()),
+                weights.display(),
+                args.lms_baud.bits_per_second(),
+                args.lms_output.timing(),
+                processes(&stack),
+                logs.display()
+            );
+            let reports = std::mem::replace(&mut stack.reports, mpsc::channel().1);
+            (stack, Watch::Emulator(reports))
+        }
+        Some(address) => {
+            // Subscribed before the bridge starts, so the first scans and poses are seen.
+            let watch = Watch::Simulator(Box::new(TopicWatch::open(&services)?));
+            let stack = launch_on_simulator(address, &options, &logs)?;
+            eprintln!(
+                "demo: {} on the simulator at {address}, weights {}; processes {}, logs in {}",
+                args.mode.name(),
+                weights.display(),
+                processes(&stack),
+                logs.display()
+            );
+            (stack, watch)
+        }
+    };
+
     let node = mmae_ipc::create_node(None)?;
     let commands = open_cmd_vel(&node, &services)?.subscriber()?;
 
-    let outcome = drive(&args, &stack.reports, &commands, &mut stack.daemons, &interrupted);
+    let outcome = drive(&args, &mut watch, &commands, &mut stack.daemons, &interrupted);
     // The controller first, then the bridge (it stops the motors), then the rest.
     stack.stop();
     viewer.stop(Duration::from_secs(5));
@@ -153,37 +203,73 @@ pub fn run(args: Args) -> Result<()> {
     mmae_sim::trajectory::write_csv(&csv, &outcome.trajectory)?;
     let png = args.out.join("trajectory.png");
     let track = Track { points: &outcome.trajectory, colour: [30, 100, 220], collided: outcome.collision_s.is_some() };
-    render_png(&world.grid, &[track], &RenderOptions::default(), &png)?;
-    println!();
+    let blank;
+    let grid = match &world {
+        Some(world) => &world.grid,
+        None => {
+            blank = blank_grid_around(&outcome.trajectory)?;
+            &blank
+        }
+    };
+    render_png(grid, &[track], &RenderOptions::default(), &png)?;
+    let mean_speed = outcome.distance_m / outcome.driven_s.max(1e-9);
+    // With --json the words go to standard error and standard output has only the object.
+    let say = |line: String| if args.json { eprintln!("{line}") } else { println!("{line}") };
+    say(String::new());
     match outcome.collision_s {
-        Some(t) => println!("collision after {t:.1} s of driving ({:.1} m)", outcome.distance_m),
-        None => println!(
-            "no collision in {:.1} s of driving ({:.1} m, {:.2} m/s on average)",
-            outcome.driven_s,
-            outcome.distance_m,
-            outcome.distance_m / outcome.driven_s.max(1e-9)
-        ),
+        Some(t) => say(format!("collision after {t:.1} s of driving ({:.1} m)", outcome.distance_m)),
+        None => say(format!(
+            "no collision in {:.1} s of driving ({:.1} m, {mean_speed:.2} m/s on average)",
+            outcome.driven_s, outcome.distance_m,
+        )),
     }
     if let Some(t) = outcome.collision_s {
-        println!("time to collision: {t:.1} s");
+        say(format!("time to collision: {t:.1} s"));
     } else {
-        println!("time to collision: more than {:.1} s", outcome.driven_s);
+        say(format!("time to collision: more than {:.1} s", outcome.driven_s));
     }
-    println!(
+    say(format!(
         "scans: {} ({:.2}/s); frames the network stepped with: {} from scans, {} missing",
         outcome.scans,
         outcome.scans as f64 / outcome.driven_s.max(1e-9),
         outcome.frames_used,
         outcome.frames_missing
-    );
-    println!("trajectory: {} ({})", png.display(), csv.display());
+    ));
+    say(format!("trajectory: {} ({})", png.display(), csv.display()));
     if mcap.exists() {
-        println!("log for Foxglove: {}", mcap.display());
+        say(format!("log for Foxglove: {}", mcap.display()));
+    }
+    if args.json {
+        let summary = serde_json::json!({
+            "source": watch.source(),
+            "duration_s": outcome.driven_s,
+            "distance_m": outcome.distance_m,
+            "mean_speed_mps": mean_speed,
+            "collided": outcome.collision_s.is_some(),
+            "scans": outcome.scans,
+            "commands": outcome.frames_used + outcome.frames_missing,
+        });
+        println!("{summary}");
     }
     if let Some(reason) = outcome.aborted {
         bail!("{reason}");
     }
     Ok(())
+}
+
+/// An empty map around a trajectory (a simulator's own map is not known here), 2 m of margin.
+fn blank_grid_around(trajectory: &[TrajectoryPoint]) -> Result<Grid> {
+    const RESOLUTION_M: f64 = 0.05;
+    const MARGIN_M: f64 = 2.0;
+    let (xs, ys) = (trajectory.iter().map(|p| p.pose.x), trajectory.iter().map(|p| p.pose.y));
+    let bounds = |v: &mut dyn Iterator<Item = f64>| {
+        let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+        if lo.is_finite() { (lo - MARGIN_M, hi + MARGIN_M) } else { (-MARGIN_M, MARGIN_M) }
+    };
+    let ((x0, x1), (y0, y1)) = (bounds(&mut { xs }), bounds(&mut { ys }));
+    let (width, height) = (((x1 - x0) / RESOLUTION_M).ceil() as usize, ((y1 - y0) / RESOLUTION_M).ceil() as usize);
+    let origin = mmae_sim::Pose::new(x0, y0, 0.0).position();
+    Ok(Grid::new(width, height, RESOLUTION_M, origin, vec![false; width * height])?)
 }
 
 struct Outcome {
@@ -199,10 +285,10 @@ struct Outcome {
     frames_missing: u64,
 }
 
-/// Follows the emulator's reports until the duration, a collision, Ctrl-C or a dead process.
+/// Follows the robot until the duration, a collision, Ctrl-C or a dead process.
 fn drive(
     args: &Args,
-    reports: &mpsc::Receiver<Value>,
+    watch: &mut Watch,
     commands: &mmae_ipc::Subscriber<VelocityCommand>,
     stack: &mut [Process],
     interrupted: &AtomicBool,
@@ -252,51 +338,39 @@ fn drive(
             }
             last_command = Some(*sample);
         }
-        let report = match reports.recv_timeout(Duration::from_millis(200)) {
-            Ok(r) => r,
-            Err(mpsc::RecvTimeoutError::Timeout) => continue,
-            Err(mpsc::RecvTimeoutError::Disconnected) => {
-                outcome.aborted = Some("the emulator stopped".into());
+        let (t, (x, y, deg), velocity, distance) = match watch.next(Duration::from_millis(200)) {
+            Seen::Nothing => continue,
+            Seen::Ended(why) => {
+                outcome.aborted = Some(why);
                 break;
             }
+            Seen::Scan => {
+                outcome.scans += u64::from(moving_since.is_some());
+                continue;
+            }
+            Seen::Moving { t_s } => {
+                moving_since.get_or_insert(t_s);
+                continue;
+            }
+            Seen::Collision { t_s, distance_m } => {
+                if let Some(t0) = moving_since {
+                    outcome.collision_s = Some(t_s - t0);
+                    outcome.driven_s = t_s - t0;
+                }
+                outcome.distance_m = distance_m - distance_start;
+                break;
+            }
+            Seen::State { t_s, pose, velocity, distance_m } => (t_s, pose, velocity, distance_m),
         };
-        if report["event"] == "scan" {
-            outcome.scans += u64::from(moving_since.is_some());
-            continue;
-        }
-        let t = report["t_s"].as_f64().unwrap_or(0.0);
-        if report["type"] == "event" && report["event"] == "commanded" && moving_since.is_none() {
-            let v = report["linear_mps"].as_f64().unwrap_or(0.0);
-            let w = report["angular_rps"].as_f64().unwrap_or(0.0);
-            if v != 0.0 || w != 0.0 {
-                moving_since = Some(t);
-            }
-        }
-        if report["type"] == "event" && report["event"] == "collision" {
-            if let Some(t0) = moving_since {
-                outcome.collision_s = Some(t - t0);
-                outcome.driven_s = t - t0;
-            }
-            outcome.distance_m = report["distance_m"].as_f64().unwrap_or(0.0) - distance_start;
-            break;
-        }
-        if report["type"] != "status" {
-            continue;
-        }
-        let pose = &report["pose"];
-        let (x, y, deg) =
-            (pose[0].as_f64().unwrap_or(0.0), pose[1].as_f64().unwrap_or(0.0), pose[2].as_f64().unwrap_or(0.0));
-        let distance = report["distance_m"].as_f64().unwrap_or(0.0);
         let Some(t0) = moving_since else {
             distance_start = distance;
             continue;
         };
-        let (v, w) = (report["velocity"][0].as_f64().unwrap_or(0.0), report["velocity"][1].as_f64().unwrap_or(0.0));
         trajectory.push(TrajectoryPoint {
             time_s: t - t0,
             pose: mmae_sim::Pose::from_degrees(x, y, deg),
-            linear_mps: v,
-            angular_rps: w,
+            linear_mps: velocity.0,
+            angular_rps: velocity.1,
         });
         outcome.driven_s = t - t0;
         outcome.distance_m = distance - distance_start;

@@ -8,7 +8,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::{Context, Result, bail};
 use mmae_driver_bridge::arcos::model::RobotModel;
 use mmae_driver_bridge::emulator::runner::{self, RunOptions};
-use mmae_driver_bridge::emulator::{Emulator, EmulatorConfig};
+use mmae_driver_bridge::emulator::{Emulator, EmulatorConfig, SimLaserOptions};
 use mmae_driver_bridge::lms200::OutputTiming;
 use mmae_ipc::Services;
 use mmae_ipc::clock::MonotonicClock;
@@ -28,7 +28,14 @@ use super::emulate_truth::TruthPublisher;
 ///   mmae-laser-driver --port /tmp/mmae/lms
 ///   mmae-motor-bridge --port /tmp/mmae/p3dx
 ///
-/// ARIA programs and other Pioneer clients connect to --arcos-tcp as they connect to MobileSim.
+/// ARIA programs and other Pioneer clients connect to --arcos-tcp as they connect to MobileSim,
+/// and it speaks MobileSim's extensions: SIM_LRF_ENABLE/SET_FOV_START/SET_FOV_END/SET_RES (and
+/// SRISim's 35-38) turn on the simulated laser, sent after each SIP in laser packets (0x60, or
+/// 0x61 extended), several a sweep; SIM_SET_POSE places the robot; SIM_STAT asks for SIMSTAT
+/// packets (0x62) with the true pose. So the motor bridge's --sim-laser is tested here:
+///
+///   mmae emulate --world short --arcos-tcp 127.0.0.1:8101 &
+///   mmae-motor-bridge --port 127.0.0.1:8101 --sim-laser
 ///
 /// The true pose of the simulated robot and the world it drives in go out on iceoryx2
 /// (mmae/ground_truth, 20 a second, under --service-prefix) for `mmae view` and tests.
@@ -95,6 +102,17 @@ pub struct Args {
     /// Do not publish the ground truth on iceoryx2.
     #[arg(long)]
     no_ground_truth: bool,
+    /// Simulated laser (SIM_LRF_*, for --sim-laser clients): at most this many readings in one
+    /// laser packet [default: as many as fit in one packet].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    sim_laser_packet_readings: Option<u16>,
+    /// Simulated laser: leave out packet K (0-based) of every sweep, as a lossy link would.
+    #[arg(long, value_name = "K")]
+    sim_laser_lose_packet: Option<usize>,
+    /// Simulated laser: send N readings a sweep over the field of view asked for, whatever
+    /// resolution was asked (a simulator set up otherwise), for testing clients' refusal.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    sim_laser_readings: Option<u16>,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -128,6 +146,11 @@ pub fn run(args: Args) -> Result<()> {
         lms_output: args.lms_output,
         arcos_pty: args.arcos_pty,
         arcos_tcp: args.arcos_tcp,
+        sim_laser: SimLaserOptions {
+            packet_readings: args.sim_laser_packet_readings.map(usize::from),
+            lose_packet: args.sim_laser_lose_packet,
+            readings: args.sim_laser_readings.map(usize::from),
+        },
     };
     // Opened before the devices, so a wrong prefix is an error before anything runs.
     let mut truth = match (args.no_ground_truth, Services::new(args.service_prefix.as_deref().unwrap_or_default())) {

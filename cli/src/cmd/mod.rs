@@ -5,6 +5,7 @@ pub mod bench_engine;
 pub mod bench_stack;
 pub mod calibrate;
 pub mod demo;
+pub mod demo_watch;
 pub mod emulate;
 pub mod emulate_truth;
 pub mod eval;
