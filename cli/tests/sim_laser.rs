@@ -242,3 +242,28 @@ fn demo_drives_a_simulators_robot_with_the_bridge_and_controller_alone() {
     let driven = seen.iter().rev().find(|r| r["type"] == "status").unwrap()["distance_m"].as_f64().unwrap();
     assert!(driven >= distance - 0.05 && driven < distance + 0.6, "emulator {driven} m, demo {distance} m");
 }
+
+#[test]
+fn demo_counts_a_simulated_robot_pushing_against_a_wall_as_a_collision() {
+    let (_emulator, address, start, _stdin, _reports) = emulator(&[]);
+    // Placed 0.1 m from the wall on its left, nearer than half its width: the first move is
+    // blocked, the emulated firmware reports stall and bumpers, the bridge a contact.
+    let world = World::resolve("short").unwrap();
+    let pose = Pose::from_degrees(start[0], start[1], start[2]);
+    let left = glam::DVec2::from_angle(pose.theta + std::f64::consts::FRAC_PI_2);
+    let wall = mmae_sim::laser::cast_ray(&world.grid, pose.position(), left, 10.0);
+    let at = pose.position() + left * (wall - 0.1);
+    let dir = tempfile::tempdir().unwrap();
+    let out = mmae()
+        .args(["demo", "--mobilesim", &address, "--duration", "20", "--json", "--start"])
+        .arg(format!("{},{},{}", at.x, at.y, start[2]))
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    let summary: Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(summary["collided"], true, "{summary}");
+    assert!(summary["duration_s"].as_f64().unwrap() < 5.0, "{summary}");
+}

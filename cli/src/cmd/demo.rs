@@ -353,10 +353,11 @@ fn drive(
                 continue;
             }
             Seen::Collision { t_s, distance_m } => {
-                if let Some(t0) = moving_since {
-                    outcome.collision_s = Some(t_s - t0);
-                    outcome.driven_s = t_s - t0;
-                }
+                // A robot already touching something when its first command moves it collides
+                // at once.
+                let t0 = moving_since.unwrap_or(t_s);
+                outcome.collision_s = Some(t_s - t0);
+                outcome.driven_s = t_s - t0;
                 outcome.distance_m = distance_m - distance_start;
                 break;
             }

@@ -114,7 +114,7 @@ pub struct TopicWatch {
     executed: Subscriber<VelocityCommand>,
     origin_ns: u64,
     last_truth_ns: Option<u64>,
-    collisions_seen: Option<u64>,
+    collisions_seen: u64,
     odom_distance_m: f64,
     last_odom: Option<(f64, f64)>,
     in_contact: bool,
@@ -132,7 +132,7 @@ impl TopicWatch {
             _node: node,
             origin_ns: mmae_ipc::monotonic_now_ns(),
             last_truth_ns: None,
-            collisions_seen: None,
+            collisions_seen: 0,
             odom_distance_m: 0.0,
             last_odom: None,
             in_contact: false,
@@ -167,8 +167,10 @@ impl TopicWatch {
             let truth = *truth;
             self.last_truth_ns = Some(truth.stamp_ns);
             let t_s = self.t_s(truth.stamp_ns);
-            let first = *self.collisions_seen.get_or_insert(truth.collisions);
-            if truth.collisions > first {
+            // The bridge counts contacts from its start, which the demo sees (a restarted
+            // bridge counts from 0 again).
+            let before = std::mem::replace(&mut self.collisions_seen, truth.collisions);
+            if truth.collisions > before {
                 return Seen::Collision { t_s, distance_m: truth.distance_m };
             }
             return Seen::State {
