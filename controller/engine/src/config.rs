@@ -87,12 +87,21 @@ pub enum KernelChoice {
 }
 
 /// The kernel an engine runs with, decided at load.
+///
+/// The AVX2 kernel's `unsafe` calls are sound only on a CPU with AVX2, FMA and F16C, so
+/// [`Kernel::Avx2`] carries the proof that the CPU was checked: an [`Avx2Cpu`], which only
+/// [`Avx2Cpu::detect`] makes.
+///
+/// ```compile_fail
+/// // Not without the check:
+/// let kernel = mmae_engine::Kernel::Avx2(mmae_engine::Avx2Cpu(()));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Kernel {
     /// Plain Rust in 16-lane chunks that the compiler vectorises for the build target.
     Portable,
     /// x86-64 AVX2 with fused multiply-add, F16C for half-precision weights.
-    Avx2,
+    Avx2(Avx2Cpu),
 }
 
 impl Kernel {
@@ -100,8 +109,29 @@ impl Kernel {
     pub fn name(self) -> &'static str {
         match self {
             Kernel::Portable => "portable",
-            Kernel::Avx2 => "avx2",
+            Kernel::Avx2(_) => "avx2",
         }
+    }
+
+    /// The AVX2 kernel if this CPU runs it, else the portable one.
+    pub fn best() -> Self {
+        Avx2Cpu::detect().map_or(Kernel::Portable, Kernel::Avx2)
+    }
+}
+
+/// Proof that this CPU has AVX2, FMA and F16C (with the operating system's support): the
+/// condition of the AVX2 kernel's `unsafe`. Only [`detect`](Self::detect) makes one.
+///
+/// ```compile_fail
+/// let proof = mmae_engine::Avx2Cpu(());
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Avx2Cpu(());
+
+impl Avx2Cpu {
+    /// The proof, if this CPU has what the AVX2 kernel needs.
+    pub fn detect() -> Option<Self> {
+        crate::cpu::avx2_fma_f16c().then_some(Avx2Cpu(()))
     }
 }
 

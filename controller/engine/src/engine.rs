@@ -216,10 +216,8 @@ impl Engine {
         config.validate()?;
         let kernel = match config.kernel {
             KernelChoice::Portable => Kernel::Portable,
-            KernelChoice::Auto if crate::cpu::avx2_fma_f16c() => Kernel::Avx2,
-            KernelChoice::Auto => Kernel::Portable,
-            KernelChoice::Avx2 if crate::cpu::avx2_fma_f16c() => Kernel::Avx2,
-            KernelChoice::Avx2 => return Err(EngineError::KernelUnavailable),
+            KernelChoice::Auto => Kernel::best(),
+            KernelChoice::Avx2 => Kernel::Avx2(crate::config::Avx2Cpu::detect().ok_or(EngineError::KernelUnavailable)?),
         };
         if model.kind != config.mode.model_kind() {
             return Err(EngineError::ModeMismatch { mode: config.mode, kind: model.kind });

@@ -100,11 +100,12 @@ pub mod f16;
 mod kernels;
 mod math;
 
-pub use config::{Confidence, ConfigError, EngineConfig, Kernel, KernelChoice, Limits, Mode, Precision};
+pub use config::{Avx2Cpu, Confidence, ConfigError, EngineConfig, Kernel, KernelChoice, Limits, Mode, Precision};
 pub use engine::{BEAMS, COMMAND_LEN, Engine, FRAMES, LASER_LEN, Output};
 pub use error::{CalibrateError, EngineError, ScanError};
 
-/// Whether this CPU can run [`Kernel::Avx2`] (AVX2, FMA and F16C, with OS support).
+/// Whether this CPU can run [`Kernel::Avx2`] (AVX2, FMA and F16C, with OS support); see
+/// [`Avx2Cpu::detect`].
 pub fn avx2_available() -> bool {
     cpu::avx2_fma_f16c()
 }

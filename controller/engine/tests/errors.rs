@@ -109,7 +109,7 @@ fn the_avx2_kernel_is_refused_without_avx2() {
     let model = small(ModelKind::Smae, false);
     let result = Engine::from_model(&model, EngineConfig::new(Mode::Smae).with_kernel(KernelChoice::Avx2));
     if mmae_engine::avx2_available() {
-        assert_eq!(result.unwrap().kernel(), mmae_engine::Kernel::Avx2);
+        assert!(matches!(result.unwrap().kernel(), mmae_engine::Kernel::Avx2(_)));
     } else {
         assert!(matches!(result, Err(EngineError::KernelUnavailable)));
     }

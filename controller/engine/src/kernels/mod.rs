@@ -76,7 +76,7 @@ impl Matrix {
                 }
                 Store::F32(b)
             }
-            (Precision::F16, Kernel::Avx2) => {
+            (Precision::F16, Kernel::Avx2(_)) => {
                 let mut b = Buf::<u16>::zeroed(rows * stride);
                 let s = b.as_mut_slice();
                 for r in 0..rows {
@@ -125,12 +125,12 @@ pub(crate) fn gemv(kernel: Kernel, m: &Matrix, x: &[f32], bias: &[f32], y: &mut 
     let (x, bias, y) = (&x[..m.stride], &bias[..m.rows], &mut y[..m.rows]);
     match (kernel, &m.store) {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Kernel::Avx2` is only chosen after detecting AVX2, FMA and F16C; the slices
+        // SAFETY: a `Kernel::Avx2` holds an `Avx2Cpu`, made only by detecting AVX2, FMA and F16C; the slices
         // have the lengths the kernel reads (checked above, `w` is `rows × stride`).
-        (Kernel::Avx2, Store::F32(w)) => unsafe { avx2::gemv(w.as_slice(), m.stride, x, bias, y) },
+        (Kernel::Avx2(_), Store::F32(w)) => unsafe { avx2::gemv(w.as_slice(), m.stride, x, bias, y) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
-        (Kernel::Avx2, Store::F16(w)) => unsafe { avx2::gemv(w.as_slice(), m.stride, x, bias, y) },
+        (Kernel::Avx2(_), Store::F16(w)) => unsafe { avx2::gemv(w.as_slice(), m.stride, x, bias, y) },
         (_, Store::F32(w)) => portable::gemv::<portable::F32>(w.as_slice().as_chunks().0, m.stride, x, bias, y),
         (_, Store::F16(w)) => portable::gemv::<portable::F16>(w.as_slice().as_chunks().0, m.stride, x, bias, y),
         (_, Store::F16Pairs(w)) => {
@@ -149,10 +149,10 @@ pub(crate) fn gemv_t(kernel: Kernel, m: &Matrix, x: &[f32], bias: &[f32], y: &mu
     match (kernel, &m.store) {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as in `gemv`.
-        (Kernel::Avx2, Store::F32(w)) => unsafe { avx2::gemv_t(w.as_slice(), m.stride, x, bias, y) },
+        (Kernel::Avx2(_), Store::F32(w)) => unsafe { avx2::gemv_t(w.as_slice(), m.stride, x, bias, y) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as in `gemv`.
-        (Kernel::Avx2, Store::F16(w)) => unsafe { avx2::gemv_t(w.as_slice(), m.stride, x, bias, y) },
+        (Kernel::Avx2(_), Store::F16(w)) => unsafe { avx2::gemv_t(w.as_slice(), m.stride, x, bias, y) },
         (_, Store::F32(w)) => portable::gemv_t::<portable::F32>(w.as_slice().as_chunks().0, m.stride, x, bias, y),
         (_, Store::F16(w)) => portable::gemv_t::<portable::F16>(w.as_slice().as_chunks().0, m.stride, x, bias, y),
         (_, Store::F16Pairs(w)) => {
@@ -166,8 +166,8 @@ pub(crate) fn gemv_t(kernel: Kernel, m: &Matrix, x: &[f32], bias: &[f32], y: &mu
 pub(crate) fn sigmoid(kernel: Kernel, y: &mut [f32]) {
     match kernel {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Kernel::Avx2` is only chosen after detecting AVX2 and FMA.
-        Kernel::Avx2 => unsafe { avx2::sigmoid(y) },
+        // SAFETY: a `Kernel::Avx2` holds an `Avx2Cpu`, made only by detecting AVX2, FMA and F16C.
+        Kernel::Avx2(_) => unsafe { avx2::sigmoid(y) },
         _ => portable::sigmoid(y),
     }
 }
@@ -180,9 +180,7 @@ mod tests {
 
     fn kernels() -> Vec<Kernel> {
         let mut k = std::vec![Kernel::Portable];
-        if crate::cpu::avx2_fma_f16c() {
-            k.push(Kernel::Avx2);
-        }
+        k.extend(crate::config::Avx2Cpu::detect().map(Kernel::Avx2));
         k
     }
 
