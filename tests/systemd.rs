@@ -28,7 +28,12 @@ fn unit_keys(name: &str) -> HashMap<String, Vec<String>> {
 #[test]
 fn systemd_analyze_verify_accepts_the_units() {
     let Ok(out) = Command::new("systemd-analyze").arg("--version").output() else {
-        panic!("systemd-analyze is not installed (apt-get install systemd); .ci/run installs it");
+        // A machine with only a Rust toolchain (a container) may have no systemd: skipped there,
+        // but never under CI (the environment variable `CI` set), which must check the units.
+        let ci = std::env::var_os("CI").is_some_and(|v| !v.is_empty() && v != "false" && v != "0");
+        assert!(!ci, "systemd-analyze is not installed (apt-get install systemd); .ci/run installs it");
+        eprintln!("skipped systemd_analyze_verify_accepts_the_units: systemd-analyze is not installed");
+        return;
     };
     assert!(out.status.success());
     // Point ExecStart at the binaries just built, so verify checks real executables.
@@ -95,6 +100,64 @@ fn the_services_are_notify_services_with_watchdog_restart_and_shared_ipc() {
     assert!(sysusers.lines().any(|l| l.starts_with("u mmae ")), "{sysusers}");
     let tmpfiles = std::fs::read_to_string(systemd_dir().join("mmae-tmpfiles.conf")).unwrap();
     assert!(tmpfiles.lines().any(|l| l.starts_with("d /tmp/iceoryx2 ")), "{tmpfiles}");
+}
+
+/// What the README's install steps (the `sudo install` lines of "Running on the robot
+/// (systemd)") put on the robot: each installed path, and the repository file it comes from.
+fn installed_by_the_readme() -> Vec<(String, String)> {
+    let readme = std::fs::read_to_string(workspace_root().join("README.md")).unwrap();
+    let section = readme.split("## Running on the robot (systemd)").nth(1).expect("the README's systemd section");
+    let section = section.split("\n## ").next().unwrap().replace("\\\n", " ");
+    let mut installed = Vec::new();
+    for line in section.lines().filter_map(|l| l.trim().strip_prefix("sudo install ")) {
+        let mut words = line.split('#').next().unwrap().split_whitespace();
+        let (mut target, mut operands) = (None, Vec::new());
+        while let Some(word) = words.next() {
+            match word {
+                "-t" => target = words.next(),
+                "-m" => _ = words.next(),
+                w if w.starts_with('-') => {}
+                w => operands.push(w),
+            }
+        }
+        // `install [-t DIR] SOURCE...`, `install SOURCE... DIR/` or `install SOURCE FILE`.
+        let (dir, sources) = match target {
+            Some(dir) => (dir, &operands[..]),
+            None => {
+                let (dest, sources) = operands.split_last().expect("an install line names its destination");
+                if !dest.ends_with('/') {
+                    installed.push(((*dest).to_owned(), sources[0].to_owned()));
+                    continue;
+                }
+                (*dest, sources)
+            }
+        };
+        for source in sources {
+            let name = source.rsplit('/').next().unwrap();
+            installed.push((format!("{}/{name}", dir.trim_end_matches('/')), (*source).to_owned()));
+        }
+    }
+    installed
+}
+
+#[test]
+fn the_units_documentation_is_a_file_the_install_steps_put_on_the_robot() {
+    let installed = installed_by_the_readme();
+    assert!(installed.iter().any(|(path, _)| path == "/usr/local/bin/mmae-controller"), "{installed:?}");
+    for unit in ["mmae-laser-driver.service", "mmae-controller.service", "mmae-motor-bridge.service", "mmae.target"] {
+        let keys = unit_keys(unit);
+        let docs = keys.get("Documentation").unwrap_or_else(|| panic!("{unit}: no Documentation="));
+        for doc in docs.iter().flat_map(|v| v.split_whitespace()) {
+            let path = doc.strip_prefix("file:").unwrap_or_else(|| panic!("{unit}: {doc} is not a file: path"));
+            let (_, source) = installed.iter().find(|(p, _)| p == path).unwrap_or_else(|| {
+                panic!("{unit}: Documentation={doc}, which the README's install steps do not install")
+            });
+            assert!(
+                workspace_root().join(source).is_file(),
+                "{unit}: {path} is installed from {source}, which is missing"
+            );
+        }
+    }
 }
 
 #[test]

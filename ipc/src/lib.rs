@@ -133,7 +133,7 @@ pub use error::{
 };
 pub use flags::{FlagsDisplay, cmd_flags, odom_flags, scan_flags, status_flags, truth_flags};
 pub use ground_truth::GroundTruth;
-pub use node::{NodeError, create_node};
+pub use node::{NodeError, create_node, iceoryx2_config};
 pub use odom::Odometry;
 pub use scan::{Beam, LaserScan, ScanError};
 pub use services::{Qos, Services, ServicesError, TopicNames};

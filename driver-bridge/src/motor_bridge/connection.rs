@@ -54,10 +54,12 @@ impl RobotIdentity {
         }
     }
 
-    /// Whether the robot is a simulator or emulator rather than a real controller.
+    /// Whether the robot is a simulator or emulator rather than a real controller (asked for
+    /// every SIP, so it allocates nothing).
     pub fn is_emulated(&self) -> bool {
-        let name = self.name.to_ascii_lowercase();
-        self.name == crate::arcos::emulator::EMULATOR_NAME || name.contains("mobilesim") || name.contains("amrisim")
+        let has =
+            |word: &str| self.name.as_bytes().windows(word.len()).any(|w| w.eq_ignore_ascii_case(word.as_bytes()));
+        self.name == crate::arcos::emulator::EMULATOR_NAME || has("mobilesim") || has("amrisim")
     }
 }
 
@@ -685,6 +687,8 @@ mod tests {
     fn identity_tolerates_missing_strings() {
         assert_eq!(RobotIdentity::parse(b"AMRISim\0Pioneer\0p3dx\0").subclass, "p3dx");
         assert!(RobotIdentity::parse(b"AMRISim\0Pioneer\0p3dx\0").is_emulated());
+        assert!(RobotIdentity::parse(b"MobileSim-0.9\0Pioneer\0p3dx\0").is_emulated());
+        assert!(RobotIdentity::parse(b"my amrisim\0Pioneer\0p3dx\0").is_emulated());
         let partial = RobotIdentity::parse(b"robot");
         assert_eq!((partial.name.as_str(), partial.class.as_str()), ("robot", ""));
         assert!(!partial.is_emulated());

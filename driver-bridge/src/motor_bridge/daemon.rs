@@ -11,9 +11,7 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use iceoryx2::identifiers::UniqueNodeId;
-use iceoryx2::node::NodeView;
-use iceoryx2::prelude::{CallbackProgression, Node, NodeState, PortFactory, ipc};
+use iceoryx2::prelude::{Node, ipc};
 use mmae_ipc::clock::Clock;
 use mmae_ipc::daemon::Notifier;
 use mmae_ipc::{
@@ -28,6 +26,7 @@ use crate::link::{Endpoint, Link};
 
 use super::config::{BridgeConfig, ConfigError};
 use super::connection::{Connection, Event, RobotIdentity};
+use super::controller_watch::ControllerWatch;
 use super::limits::VelocityLimiter;
 use super::odom::{OdomContext, odometry_from_sip};
 use super::output::{Output, OutputPolicy, to_arcos_units};
@@ -149,8 +148,11 @@ pub struct Bridge<'p, C: Clock> {
     /// Open the next link at `switched_baud` rather than the configured rate.
     open_at_switched: bool,
     ever_open: bool,
-    /// Controller nodes alive at the last node check.
-    known_controllers: Vec<UniqueNodeId>,
+    /// Lists the nodes at the command service on a thread of its own (iceoryx2 reads files
+    /// and allocates for that) and counts the controller's deaths.
+    controller_watch: ControllerWatch,
+    /// The watch's count of deaths the loop has acted on.
+    controller_deaths: u64,
     status: NodeStatus,
     counters: Counters,
     decision: Decision,
@@ -161,7 +163,6 @@ pub struct Bridge<'p, C: Clock> {
     next_cycle_ns: u64,
     last_output_ns: u64,
     last_status_ns: u64,
-    last_node_check_ns: u64,
     last_fault_log_ns: u64,
     /// Mode of the newest command, carried into the executed commands.
     last_mode: u8,
@@ -191,6 +192,12 @@ impl<'p, C: Clock> Bridge<'p, C> {
         let endpoint = config.endpoint()?;
         let now = clock.now_ns();
         let c = config.connection;
+        let controller_watch = ControllerWatch::start(
+            *ports.cmd_vel.names(),
+            config.watchdog.controller_node.clone(),
+            Duration::from_secs_f64(config.watchdog.node_check_period_s),
+        )
+        .map_err(DaemonError::Node)?;
         // Until the robot says what it is, the configured model or, for auto, the P3-DX's.
         let factors = match config.model {
             ModelSetting::Fixed(model) => model.factors(),
@@ -215,7 +222,8 @@ impl<'p, C: Clock> Bridge<'p, C> {
             switched_baud: None,
             open_at_switched: false,
             ever_open: false,
-            known_controllers: Vec::new(),
+            controller_watch,
+            controller_deaths: 0,
             status: NodeStatus::new(node_names::MOTOR_BRIDGE, std::process::id(), now),
             counters: Counters::default(),
             decision: Decision::Stop(super::watchdog::StopReason::NoCommand),
@@ -226,7 +234,6 @@ impl<'p, C: Clock> Bridge<'p, C> {
             next_cycle_ns: now,
             last_output_ns: now,
             last_status_ns: 0,
-            last_node_check_ns: now,
             last_fault_log_ns: 0,
             last_mode: ControlMode::External as u8,
             executed_seq: 0,
@@ -624,46 +631,13 @@ impl<'p, C: Clock> Bridge<'p, C> {
         any
     }
 
+    /// Stops the robot when the watch found the controller dead or gone since the last pass.
     fn check_controller(&mut self, now: u64) {
-        if now.saturating_sub(self.last_node_check_ns) < ns(self.config.watchdog.node_check_period_s) {
-            return;
-        }
-        self.last_node_check_ns = now;
-        let name = self.config.watchdog.controller_node.as_str();
-        let named =
-            |details: &Option<iceoryx2::node::NodeDetails>| details.as_ref().is_some_and(|d| d.name().as_str() == name);
-        let mut alive = Vec::new();
-        let mut dead = Vec::new();
-        // Only the nodes attached to this robot's command service: a controller of another
-        // robot on the same machine (another service prefix) that dies must not stop this one.
-        let listed = self.ports.cmd_vel.data_service().nodes(|state| {
-            match state {
-                NodeState::Alive(view) if named(view.details()) => alive.push(*view.id()),
-                NodeState::Dead(view) if named(view.details()) => dead.push(view),
-                _ => {}
-            }
-            CallbackProgression::Continue
-        });
-        if let Err(e) = listed {
-            tracing::debug!("listing iceoryx2 nodes: {e:?}");
-            return;
-        }
-        // A node seen alive that is now neither alive nor dead was cleaned up by someone else
-        // (iceoryx2 removes dead nodes whenever a process creates a node): it died or exited.
-        let vanished =
-            self.known_controllers.iter().any(|id| !alive.contains(id) && !dead.iter().any(|d| d.id() == id));
-        if vanished && dead.is_empty() {
-            tracing::warn!("the controller's node {name:?} is gone: stopping the robot until a newer command arrives");
+        let deaths = self.controller_watch.deaths();
+        if deaths != self.controller_deaths {
+            self.controller_deaths = deaths;
             self.watchdog.controller_dead(now);
         }
-        for view in dead {
-            tracing::warn!("the controller's node {name:?} is dead: stopping the robot, cleaning up its resources");
-            self.watchdog.controller_dead(now);
-            if let Err(e) = view.try_remove_stale_resources() {
-                tracing::debug!("cleaning up the dead controller: {e:?}");
-            }
-        }
-        self.known_controllers = alive;
     }
 
     /// Publishes what was just sent to the robot, flagged with why it differs from the command.

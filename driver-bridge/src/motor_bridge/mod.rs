@@ -4,7 +4,7 @@
 //! - [`connection`]: the ARCOS session from the client side (handshake, a robot left open,
 //!   lost SIPs) as a state machine without I/O;
 //! - [`watchdog`]: whether the newest command may still drive (stamp age, arrival age, a dead
-//!   controller, a stop request);
+//!   controller, a stop request); [`controller_watch`]: the thread that finds a dead controller;
 //! - [`limits`]: velocity and acceleration limits; [`output`]: VEL/RVEL or PULSE each cycle;
 //! - [`odom`]: SIP to [`mmae_ipc::Odometry`];
 //! - [`sim_laser`]: a simulator's laser packets to [`mmae_ipc::LaserScan`], SIMSTAT to
@@ -19,6 +19,7 @@
 pub mod cli;
 pub mod config;
 pub mod connection;
+pub mod controller_watch;
 pub mod daemon;
 pub mod limits;
 pub mod odom;
