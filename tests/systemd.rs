@@ -1,10 +1,14 @@
 //! The systemd units: `systemd-analyze verify` accepts them (with the real binaries), they say
-//! what the stack relies on, and the shipped configuration files are the daemons' defaults.
+//! what the stack relies on, and the shipped configuration files are the daemons' defaults and
+//! name every key of their configurations.
 
-use std::collections::HashMap;
+use std::collections::{BTreeSet, HashMap};
 use std::path::PathBuf;
 use std::process::Command;
 
+use mmae_controller::config::ControllerConfig;
+use mmae_driver_bridge::laser_driver::config::LaserDriverConfig;
+use mmae_driver_bridge::motor_bridge::config::BridgeConfig;
 use mmae_system_tests::{binary, workspace_root};
 
 const DAEMONS: [&str; 3] = ["mmae-laser-driver", "mmae-controller", "mmae-motor-bridge"];
@@ -179,5 +183,49 @@ fn the_shipped_configuration_files_are_the_documented_defaults() {
             "{} differs from `{daemon} --print-config`; regenerate it with that command",
             shipped_path.display()
         );
+    }
+}
+
+/// Every key of `table` as a dotted path (`limits.max_linear_mps`); a table is no key.
+fn key_paths(table: &toml::Table) -> BTreeSet<String> {
+    let mut keys = BTreeSet::new();
+    for (key, value) in table {
+        match value {
+            toml::Value::Table(t) => keys.extend(key_paths(t).into_iter().map(|k| format!("{key}.{k}"))),
+            _ => _ = keys.insert(key.clone()),
+        }
+    }
+    keys
+}
+
+/// Every key of a configuration struct, from its defaults serialized (`toml::Value::try_from`).
+fn struct_keys(defaults: Result<toml::Value, toml::ser::Error>) -> BTreeSet<String> {
+    match defaults {
+        Ok(toml::Value::Table(t)) => key_paths(&t),
+        other => panic!("the configuration does not serialize to a TOML table: {other:?}"),
+    }
+}
+
+/// A daemon fills in a key left out of its file with the default (`serde(default)`), so reading
+/// the shipped files back cannot tell that one is missing; comparing the key sets can. The files
+/// are meant to show an operator every setting.
+#[test]
+fn the_shipped_configuration_files_name_every_key_and_no_other() {
+    for (file, keys) in [
+        ("laser-driver.toml", struct_keys(toml::Value::try_from(LaserDriverConfig::default()))),
+        ("controller.toml", struct_keys(toml::Value::try_from(ControllerConfig::default()))),
+        ("motor-bridge.toml", struct_keys(toml::Value::try_from(BridgeConfig::default()))),
+    ] {
+        let path = systemd_dir().join("etc/mmae").join(file);
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let shipped = key_paths(&text.parse().unwrap_or_else(|e| panic!("{}: {e}", path.display())));
+        let missing: Vec<_> = keys.difference(&shipped).collect();
+        let unknown: Vec<_> = shipped.difference(&keys).collect();
+        assert!(
+            missing.is_empty() && unknown.is_empty(),
+            "{}: missing {missing:?}, unknown {unknown:?}",
+            path.display()
+        );
+        assert!(keys.contains("service_prefix"), "{file}: {keys:?}");
     }
 }

@@ -122,8 +122,18 @@ fn train_inspect_and_eval_offline_a_tiny_model() {
     for f in ["t/mmae.mmae", "t/smae.mmae", "t/smae-frame-dropout.mmae", "t/report.json", "t/loss_curves.png"] {
         assert!(p.join(f).exists(), "{f} missing");
     }
+    // The summary of the model just trained: its kind, the input of the paper and the hidden
+    // sizes of tiny.toml (laser 16, command 4, joint 16 + 4 -> 12), and the validation errors
+    // the training recorded. (The first line names the file, so "mmae" alone proves nothing.)
     let text = ok(&["inspect", "t/mmae.mmae"], p);
-    assert!(text.contains("MMAE") || text.contains("mmae"), "{text}");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[..2], ["weights file t/mmae.mmae", "MMAE model (standard)"], "{text}");
+    for needle in
+        ["input: 5 frames x 181 beams (905 laser values, 10 command values)", "905 -> 16", "10 -> 4", "20 -> 12"]
+    {
+        assert!(text.contains(needle), "{needle:?} missing from\n{text}");
+    }
+    assert!(text.contains("validation errors") && !text.contains("validation errors: none recorded"), "{text}");
     let text =
         ok(&["eval-offline", "--weights", "t/mmae.mmae", "--weights", "t/smae.mmae", "--data", "s.mmds", "--json"], p);
     let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
@@ -139,7 +149,7 @@ fn train_inspect_and_eval_offline_a_tiny_model() {
 fn calibrate_prints_a_confidence_threshold_for_the_shipped_smae() {
     let dir = tempfile::tempdir().unwrap();
     ok(&["record", "--world", "short", "--duration", "30", "--seed", "4", "--out", "s.mmds"], dir.path());
-    let weights = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/smae.mmae");
+    let weights = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/reactive/smae.mmae");
     let text = ok(&["calibrate", "--weights", weights, "--data", "s.mmds", "--validation-fraction", "1"], dir.path());
     let line = text.lines().find(|l| l.starts_with("confidence_threshold = ")).expect(&text);
     let t: f32 = line["confidence_threshold = ".len()..].parse().unwrap();

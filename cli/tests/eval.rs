@@ -1,6 +1,6 @@
 //! `mmae eval` as a user runs it: closed-loop trials with the shipped weights, short caps.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 fn mmae(args: &[&str], dir: &Path) -> Output {
@@ -16,12 +16,6 @@ fn ok(args: &[&str], dir: &Path) -> String {
 fn json(args: &[&str], dir: &Path) -> serde_json::Value {
     let text = ok(args, dir);
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("not JSON ({e}): {text}"))
-}
-
-/// The paper's complex world beside the checkout, if it is there.
-fn complex_yaml() -> Option<PathBuf> {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/worlds/complex.yaml");
-    path.exists().then_some(path)
 }
 
 #[test]
@@ -159,8 +153,9 @@ fn eval_paper_writes_the_report_with_tables_plots_and_json() {
 
 #[test]
 fn eval_paper_runs_the_complex_world_from_the_ten_poses() {
-    let Some(yaml) = complex_yaml() else {
-        eprintln!("skipped: the paper's complex world is not at ../shared/worlds/complex.yaml");
+    let Some(yaml) =
+        mmae_sim::shared_worlds::complex_yaml_for_test("eval_paper_runs_the_complex_world_from_the_ten_poses")
+    else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -198,8 +193,9 @@ fn eval_with_the_confidence_measure_runs_it_and_refuses_a_bad_threshold() {
 
 #[test]
 fn eval_paper_levers_compare_each_lever_with_the_papers_recipe() {
-    let Some(yaml) = complex_yaml() else {
-        eprintln!("skipped: the paper's complex world is not at ../shared/worlds/complex.yaml");
+    let Some(yaml) =
+        mmae_sim::shared_worlds::complex_yaml_for_test("eval_paper_levers_compare_each_lever_with_the_papers_recipe")
+    else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();

@@ -200,6 +200,35 @@ impl ControllerConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::BTreeSet;
+
+    /// Every key of `table` as a dotted path (`dropout.max_missing_in_window`); a table is no key.
+    fn key_paths(table: &toml::Table) -> BTreeSet<String> {
+        let mut keys = BTreeSet::new();
+        for (key, value) in table {
+            match value {
+                toml::Value::Table(t) => keys.extend(key_paths(t).into_iter().map(|k| format!("{key}.{k}"))),
+                _ => _ = keys.insert(key.clone()),
+            }
+        }
+        keys
+    }
+
+    /// `serde(default)` fills in a key the documentation leaves out, so parsing the documented
+    /// defaults back cannot tell; comparing the key sets can.
+    #[test]
+    fn the_documented_defaults_name_every_key_and_no_other() {
+        let Ok(toml::Value::Table(config)) = toml::Value::try_from(ControllerConfig::default()) else {
+            panic!("the configuration does not serialize to a TOML table");
+        };
+        let config = key_paths(&config);
+        let documented = key_paths(&ControllerConfig::documented_defaults().parse::<toml::Table>().unwrap());
+        let undocumented: Vec<_> = config.difference(&documented).collect();
+        let unknown: Vec<_> = documented.difference(&config).collect();
+        assert!(undocumented.is_empty() && unknown.is_empty(), "undocumented: {undocumented:?}, unknown: {unknown:?}");
+        // Nested keys are named by their path.
+        assert!(config.contains("period_s") && config.contains("dropout.max_newest_missing_in_a_row"), "{config:?}");
+    }
 
     #[test]
     fn documented_defaults_parse_to_the_defaults() {

@@ -10,7 +10,8 @@ use mmae_sim::record::{self, RecordConfig};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const WEIGHTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/smae.mmae");
+/// The shipped SMAE.
+const WEIGHTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/reactive/smae.mmae");
 
 #[test]
 fn controller_process_drives_on_recorded_scans_and_stops_when_they_end() {

@@ -14,6 +14,8 @@
 
 pub mod arcos;
 pub mod backoff;
+#[cfg(test)]
+mod config_keys;
 pub mod emulator;
 pub mod laser_driver;
 pub mod link;

@@ -45,6 +45,7 @@ pub mod reactive;
 pub mod record;
 pub mod render;
 pub mod robot;
+pub mod shared_worlds;
 pub mod trajectory;
 pub mod trial;
 pub mod world;

@@ -176,11 +176,8 @@ fn reactive_demonstrator_drives_a_generated_world_from_every_pose() {
 
 #[test]
 fn reactive_demonstrator_drives_the_papers_complex_world_from_its_ten_poses() {
-    let yaml = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/worlds/complex.yaml");
-    if !yaml.exists() {
-        eprintln!("skipped: the paper's complex world is not at {}", yaml.display());
-        return;
-    }
+    let test = "reactive_demonstrator_drives_the_papers_complex_world_from_its_ten_poses";
+    let Some(yaml) = mmae_sim::shared_worlds::complex_yaml_for_test(test) else { return };
     let world = World::load(&yaml).unwrap();
     for start in mmae_sim::poses::paper_complex_poses() {
         // No map knowledge goes into its choices, yet it drives every pose for 600 s.

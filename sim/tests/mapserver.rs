@@ -5,8 +5,6 @@ use mmae_sim::mapserver::{self, MapError};
 use mmae_sim::{Grid, Pose};
 use std::path::{Path, PathBuf};
 
-const COMPLEX_YAML: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/worlds/complex.yaml");
-
 fn yaml_text(image: &str, extra: &str) -> String {
     format!(
         "image: {image}\nresolution: 0.1\norigin: [-1.0, 2.0, 0.0]\noccupied_thresh: 0.65\nfree_thresh: 0.196\n{extra}"
@@ -222,12 +220,10 @@ fn save_then_load_reproduces_the_grid() {
 
 #[test]
 fn complex_map_loads_with_free_start_poses() {
-    let yaml = Path::new(COMPLEX_YAML);
-    if !yaml.exists() {
-        eprintln!("skipping complex_map_loads_with_free_start_poses: {} is absent", yaml.display());
+    let Some(yaml) = mmae_sim::shared_worlds::complex_yaml_for_test("complex_map_loads_with_free_start_poses") else {
         return;
-    }
-    let grid = mapserver::load(yaml).unwrap();
+    };
+    let grid = mapserver::load(&yaml).unwrap();
     assert_eq!((grid.width(), grid.height()), (1200, 1200));
     let size = grid.size_m();
     assert!((size.x - 40.0).abs() < 1e-3 && (size.y - 40.0).abs() < 1e-3, "{size}");

@@ -917,14 +917,85 @@ mod tests {
         assert!(x.abs() < 1e-12 && (y - 1.0).abs() < 1e-12);
     }
 
-    /// Writes the examples for a look: `MMAE_PLOT_DIR=/tmp cargo test -p mmae-train plot`.
+    /// Pixels of `image` inside `x` by `y` that are exactly `color`.
+    fn count(image: &image::RgbImage, x: Range<u32>, y: Range<u32>, color: RGBColor) -> usize {
+        let rgb = image::Rgb([color.0, color.1, color.2]);
+        image.enumerate_pixels().filter(|(px, py, p)| x.contains(px) && y.contains(py) && **p == rgb).count()
+    }
+
+    /// Dark pixels (text, axes, the truth curve) of `image` inside `x` by `y`, with their mean x.
+    fn dark(image: &image::RgbImage, x: Range<u32>, y: Range<u32>) -> (usize, f64) {
+        let xs: Vec<u32> = image
+            .enumerate_pixels()
+            .filter(|(px, py, p)| x.contains(px) && y.contains(py) && p.0.iter().all(|&c| c < 100))
+            .map(|(px, _, _)| px)
+            .collect();
+        (xs.len(), xs.iter().map(|&x| x as f64).sum::<f64>() / xs.len().max(1) as f64)
+    }
+
+    /// Draws the examples and checks what a look at them would: the promised sizes and layout,
+    /// each curve in its colour in its own panel, the scans in their blues on the left of the
+    /// figure and the commands on the right, titles centred. With `MMAE_PLOT_DIR` set the files
+    /// are kept there for a look: `MMAE_PLOT_DIR=/tmp cargo test -p mmae-train plot`.
     #[test]
     fn examples_for_inspection() {
-        let Some(dir) = std::env::var_os("MMAE_PLOT_DIR") else {
-            return;
-        };
-        let dir = PathBuf::from(dir);
-        curves_png(&dir.join("plot_curves.png"), "Training run (example)", &example_panels()).unwrap();
-        command_figure_png(&dir.join("plot_figure.png"), &example_figure()).unwrap();
+        let temp = tempfile::tempdir().unwrap();
+        let dir = std::env::var_os("MMAE_PLOT_DIR").map_or(temp.path().to_path_buf(), PathBuf::from);
+        let (pw, ph, top) = (PANEL_SIZE.0, PANEL_SIZE.1, TITLE_HEIGHT);
+
+        let path = dir.join("plot_curves.png");
+        curves_png(&path, "Training run (example)", &example_panels()).unwrap();
+        let img = image::open(&path).unwrap().to_rgb8();
+        // Three panels in two columns: two rows under the title strip, the fourth slot empty.
+        assert_eq!(img.dimensions(), (2 * pw, top + 2 * ph));
+        let (title, title_x) = dark(&img, 0..2 * pw, 0..top);
+        assert!(title > 200 && (title_x - pw as f64).abs() < 60.0, "title: {title} dark pixels around x {title_x}");
+        // Panels 0 (laser RBM) and 1 (MMAE): training in the palette's first colour, validation
+        // in its second, each a line across the chart (200 points, 2 px wide).
+        for (name, x, y) in [("laser RBM", 0..pw, top..top + ph), ("MMAE", pw..2 * pw, top..top + ph)] {
+            for (curve, color) in [("training", PALETTE[0]), ("validation", PALETTE[1])] {
+                let n = count(&img, x.clone(), y.clone(), color);
+                assert!(n > 500, "{name} panel: {n} pixels of the {curve} curve");
+            }
+        }
+        // Panel 2 (SMAE) has a curve without points: its legend entry (a short line), "no data"
+        // in grey, and no validation curve.
+        let (x, y) = (0..pw, top + ph..top + 2 * ph);
+        let legend = count(&img, x.clone(), y.clone(), PALETTE[0]);
+        assert!((10..200).contains(&legend), "SMAE panel: {legend} pixels in the training colour");
+        assert_eq!(count(&img, x.clone(), y.clone(), PALETTE[1]), 0);
+        assert!(count(&img, x, y, RGBColor(120, 120, 120)) > 50, "SMAE panel: no \"no data\"");
+        assert_eq!(count(&img, pw..2 * pw, top + ph..top + 2 * ph, WHITE), (pw * ph) as usize, "the empty slot");
+
+        let path = dir.join("plot_figure.png");
+        command_figure_png(&path, &example_figure()).unwrap();
+        let img = image::open(&path).unwrap().to_rgb8();
+        let (w, h) = FIGURE_SIZE;
+        assert_eq!(img.dimensions(), (w, h));
+        let (title, title_x) = dark(&img, 0..w, 0..top);
+        assert!(
+            title > 200 && (title_x - w as f64 / 2.0).abs() < 60.0,
+            "title: {title} dark pixels around x {title_x}"
+        );
+        // Left: the five scans from light (oldest) to dark (newest), and no command curve.
+        let left = 0..POLAR_WIDTH;
+        for (scan, color) in [("oldest", SCAN_OLDEST), ("newest", SCAN_NEWEST)] {
+            let n = count(&img, left.clone(), top..h, color);
+            assert!(n > 300, "{n} pixels of the {scan} scan");
+        }
+        assert_eq!(count(&img, left, top..h, PALETTE[0]), 0);
+        // Right: linear velocity above, angular below, each with the truth in black and the two
+        // modes in the palette's first two colours; no scan there.
+        let right = POLAR_WIDTH..w;
+        let middle = top + (h - top) / 2;
+        for (chart, y) in [("linear", top..middle), ("angular", middle..h)] {
+            for (curve, color) in [("MMAE-ZCI", PALETTE[0]), ("SMAE", PALETTE[1])] {
+                let n = count(&img, right.clone(), y.clone(), color);
+                assert!(n > 500, "{chart} chart: {n} pixels of the {curve} curve");
+            }
+            let black = count(&img, right.clone(), y, BLACK);
+            assert!(black > 1000, "{chart} chart: {black} black pixels (the truth, axes and labels)");
+        }
+        assert_eq!(count(&img, right, top..h, SCAN_NEWEST), 0);
     }
 }

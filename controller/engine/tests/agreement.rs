@@ -93,10 +93,8 @@ fn pgci_differs_from_zci_once_commands_are_fed_back() {
 #[test]
 fn the_shipped_models_agree_with_the_training_forward_pass() {
     let frames = drive(300, 0.1, 8);
-    let mut any = false;
     for kind in [mmae_weights::ModelKind::Mmae, mmae_weights::ModelKind::Smae] {
-        let Some((path, model)) = shipped_model(kind) else { continue };
-        any = true;
+        let (path, model) = shipped_model(kind);
         eprintln!("checking {path}");
         let reference = Reference::new(&model);
         match kind {
@@ -106,8 +104,5 @@ fn the_shipped_models_agree_with_the_training_forward_pass() {
             }
             mmae_weights::ModelKind::Smae => check(Mode::Smae, &model, &reference.run_batch(&frames), &frames),
         }
-    }
-    if !any {
-        eprintln!("no weights/*.mmae yet: only random models are checked");
     }
 }

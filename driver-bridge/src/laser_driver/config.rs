@@ -216,6 +216,15 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_documented_defaults_name_every_key_and_no_other() {
+        let keys = crate::config_keys::assert_documents_every_key(
+            &LaserDriverConfig::default(),
+            &LaserDriverConfig::documented_defaults(),
+        );
+        assert!(keys.contains("port") && keys.contains("service_prefix"), "{keys:?}");
+    }
+
+    #[test]
     fn documented_defaults_parse_to_the_defaults() {
         assert_eq!(
             LaserDriverConfig::from_toml(&LaserDriverConfig::documented_defaults()).unwrap(),

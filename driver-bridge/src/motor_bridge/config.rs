@@ -379,6 +379,16 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_documented_defaults_name_every_key_and_no_other() {
+        let keys = crate::config_keys::assert_documents_every_key(
+            &BridgeConfig::default(),
+            &BridgeConfig::documented_defaults(),
+        );
+        // Nested keys are named by their path.
+        assert!(keys.contains("sim_laser") && keys.contains("connection.switch_baud_timeout_s"), "{keys:?}");
+    }
+
+    #[test]
     fn documented_defaults_parse_to_the_defaults() {
         assert_eq!(BridgeConfig::from_toml(&BridgeConfig::documented_defaults()).unwrap(), BridgeConfig::default());
         let c =

@@ -16,23 +16,18 @@ pub fn paper_model(kind: ModelKind, seed: u64) -> Model {
     Model::random(kind, false, PAPER, seed)
 }
 
-/// The trained model the project ships for `kind` (`weights/mmae.mmae`, `weights/smae.mmae`),
-/// once it exists.
-pub fn shipped_model(kind: ModelKind) -> Option<(String, Model)> {
+/// The trained model the project ships for `kind`: `weights/reactive/mmae.mmae` or
+/// `weights/reactive/smae.mmae` (the paper's recipe, `weights/*.mmae`, is not what ships).
+pub fn shipped_model(kind: ModelKind) -> (String, Model) {
     let name = if kind == ModelKind::Mmae { "mmae.mmae" } else { "smae.mmae" };
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights").join(name);
-    if !path.exists() {
-        return None;
-    }
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights/reactive").join(name);
     let model = mmae_weights::load_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    Some((path.display().to_string(), model))
+    (path.display().to_string(), model)
 }
 
-/// A random model at the paper's sizes, and the shipped one if there is one.
+/// A random model at the paper's sizes, and the shipped one.
 pub fn models(kind: ModelKind, seed: u64) -> Vec<(String, Model)> {
-    let mut m = vec![("random".to_string(), paper_model(kind, seed))];
-    m.extend(shipped_model(kind));
-    m
+    vec![("random".to_string(), paper_model(kind, seed)), shipped_model(kind)]
 }
 
 /// xorshift64*: deterministic and dependency-free.
