@@ -225,70 +225,184 @@ pub fn run_trial_observed(
     config: &TrialConfig,
     observer: &mut dyn TrialObserver,
 ) -> TrialOutcome {
-    let laser = Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m, ..Default::default() });
-    let mut robot = Robot::new(config.robot, config.start);
-    let mut noise_rng = ChaCha8Rng::seed_from_u64(config.seed);
-    // A separate stream, so that losing frames does not change the noise of the others.
-    let mut loss_rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x6d69_7373_696e_6721);
-    let mut trajectory = Vec::new();
-    let mut reversals = TurnReversals::default();
-    let outcome =
-        |end, time_s, distance_m, robot: &Robot, mut trajectory: Vec<TrajectoryPoint>, reversals: TurnReversals| {
-            let final_pose = robot.pose();
-            if trajectory.last().is_none_or(|p: &TrajectoryPoint| p.time_s < time_s) {
-                trajectory.push(TrajectoryPoint { time_s, pose: final_pose, ..Default::default() });
-            }
-            TrialOutcome { time_s, end, distance_m, final_pose, trajectory, turn_reversals: reversals.count() }
+    let mut run = TrialRun::new(grid, config);
+    while !run.is_finished() {
+        run.sense(grid);
+        let cmd = policy.act(&run.observation());
+        run.act(grid, cmd, observer);
+    }
+    run.into_outcome()
+}
+
+/// One trial stepped tick by tick, so that a runner can step many together: each tick is
+/// [`TrialRun::sense`] (the laser scan), then [`TrialRun::observation`] for the policy, then
+/// [`TrialRun::act`] with its command (the robot moves). Stepped to its end it gives exactly
+/// what [`run_trial_observed`] gives, which is this loop.
+#[derive(Debug, Clone)]
+pub struct TrialRun {
+    config: TrialConfig,
+    laser: Laser,
+    robot: Robot,
+    noise_rng: ChaCha8Rng,
+    loss_rng: ChaCha8Rng,
+    trajectory: Vec<TrajectoryPoint>,
+    reversals: TurnReversals,
+    /// Ring of the last WINDOW scans; `present[k]` says whether slot k arrived.
+    scans: [[f32; BEAMS]; WINDOW],
+    present: [bool; WINDOW],
+    newest: usize,
+    /// Ticks of the cap.
+    ticks: u64,
+    /// The tick being stepped (sensed, not yet acted on) or next to be.
+    tick: u64,
+    /// Whether this tick's scan has been taken.
+    sensed: bool,
+    distance: f64,
+    outcome: Option<TrialOutcome>,
+}
+
+impl TrialRun {
+    /// A trial at its start; one whose start pose touches a wall has already ended.
+    pub fn new(grid: &Grid, config: &TrialConfig) -> Self {
+        let mut run = Self {
+            config: *config,
+            laser: Laser::new(LaserConfig { noise_sigma_m: config.noise_sigma_m, ..Default::default() }),
+            robot: Robot::new(config.robot, config.start),
+            noise_rng: ChaCha8Rng::seed_from_u64(config.seed),
+            // A separate stream, so that losing frames does not change the noise of the others.
+            loss_rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x6d69_7373_696e_6721),
+            trajectory: Vec::new(),
+            reversals: TurnReversals::default(),
+            scans: [[0.0f32; BEAMS]; WINDOW],
+            present: [false; WINDOW],
+            newest: WINDOW - 1,
+            ticks: (config.cap_s / CONTROL_PERIOD_S).round() as u64,
+            tick: 0,
+            sensed: false,
+            distance: 0.0,
+            outcome: None,
         };
-    if robot.in_collision(grid) {
-        return outcome(TrialEnd::StartInCollision, 0.0, 0.0, &robot, trajectory, reversals);
+        if run.robot.in_collision(grid) {
+            run.finish(TrialEnd::StartInCollision, 0.0);
+        } else if run.ticks == 0 {
+            run.finish(TrialEnd::Cap, 0.0);
+        }
+        run
     }
 
-    // Ring of the last WINDOW scans; `present[k]` says whether slot k arrived.
-    let mut scans = [[0.0f32; BEAMS]; WINDOW];
-    let mut present = [false; WINDOW];
-    let mut newest = WINDOW - 1;
-    let ticks = (config.cap_s / CONTROL_PERIOD_S).round() as u64;
-    let mut distance = 0.0;
-    for tick in 0..ticks {
-        let time_s = tick as f64 * CONTROL_PERIOD_S;
-        newest = (newest + 1) % WINDOW;
-        laser.scan_noisy(grid, &robot.laser_pose(), &mut noise_rng, &mut scans[newest]);
-        present[newest] = match config.missing {
-            MissingFrames::Random { probability } => !loss_rng.random_bool(probability.clamp(0.0, 1.0)),
+    /// The trial's settings.
+    pub fn config(&self) -> &TrialConfig {
+        &self.config
+    }
+
+    /// The next tick to step, from 0 (after the end: the ticks stepped).
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Whether the trial has ended.
+    pub fn is_finished(&self) -> bool {
+        self.outcome.is_some()
+    }
+
+    /// Takes this tick's scan (and decides whether it is lost). Panics after the end.
+    pub fn sense(&mut self, grid: &Grid) {
+        assert!(!self.is_finished(), "a finished trial takes no scans");
+        if self.sensed {
+            return;
+        }
+        self.newest = (self.newest + 1) % WINDOW;
+        self.laser.scan_noisy(grid, &self.robot.laser_pose(), &mut self.noise_rng, &mut self.scans[self.newest]);
+        self.present[self.newest] = match self.config.missing {
+            MissingFrames::Random { probability } => !self.loss_rng.random_bool(probability.clamp(0.0, 1.0)),
             _ => true,
         };
+        self.sensed = true;
+    }
+
+    /// What the policy sees at this tick; [`TrialRun::sense`] first.
+    pub fn observation(&self) -> Observation<'_> {
+        debug_assert!(self.sensed, "sense before observing");
+        let tick = self.tick;
         let mut window: [Option<&[f32; BEAMS]>; WINDOW] = std::array::from_fn(|slot| {
             // Slot 0 is the oldest: WINDOW - 1 ticks before the newest.
             let age = WINDOW - 1 - slot;
-            let idx = (newest + WINDOW - age) % WINDOW;
-            (present[idx] && (tick as usize) >= age).then_some(&scans[idx])
+            let idx = (self.newest + WINDOW - age) % WINDOW;
+            (self.present[idx] && (tick as usize) >= age).then_some(&self.scans[idx])
         });
-        if let MissingFrames::Slots(missing) = config.missing {
+        if let MissingFrames::Slots(missing) = self.config.missing {
             for (slot, m) in window.iter_mut().zip(missing) {
                 if m {
                     *slot = None;
                 }
             }
         }
-        let observation = Observation { time_s, scan: window[WINDOW - 1], window };
-        let mut cmd = policy.act(&observation);
-        if !(cmd.linear_mps.is_finite() && cmd.angular_rps.is_finite()) {
-            cmd = VelocityCommand::STOP;
-        }
-        reversals.observe(cmd.angular_rps);
-        let pose = robot.pose();
-        observer.step(&TrialStep { tick, time_s, pose, observation: &observation, command: cmd });
-        let step = robot.step(grid, cmd, CONTROL_PERIOD_S);
-        distance += step.distance_m;
-        if config.trajectory_stride > 0 && tick % config.trajectory_stride as u64 == 0 {
-            trajectory.push(TrajectoryPoint { time_s, pose, linear_mps: cmd.linear_mps, angular_rps: cmd.angular_rps });
-        }
-        if step.collided {
-            return outcome(TrialEnd::Collision, time_s + CONTROL_PERIOD_S, distance, &robot, trajectory, reversals);
-        }
+        Observation { time_s: self.time_s(), scan: window[WINDOW - 1], window }
     }
-    outcome(TrialEnd::Cap, ticks as f64 * CONTROL_PERIOD_S, distance, &robot, trajectory, reversals)
+
+    /// Simulated time of this tick, seconds.
+    fn time_s(&self) -> f64 {
+        self.tick as f64 * CONTROL_PERIOD_S
+    }
+
+    /// Applies the policy's command for this tick (a non-finite one is a stop), tells
+    /// `observer`, moves the robot and ends the trial at a collision or the cap. Returns whether
+    /// the trial has ended.
+    pub fn act(&mut self, grid: &Grid, command: VelocityCommand, observer: &mut dyn TrialObserver) -> bool {
+        assert!(self.sensed && !self.is_finished(), "act once per sensed tick of a running trial");
+        let cmd = if command.linear_mps.is_finite() && command.angular_rps.is_finite() {
+            command
+        } else {
+            VelocityCommand::STOP
+        };
+        self.reversals.observe(cmd.angular_rps);
+        let (tick, time_s, pose) = (self.tick, self.time_s(), self.robot.pose());
+        observer.step(&TrialStep { tick, time_s, pose, observation: &self.observation(), command: cmd });
+        let step = self.robot.step(grid, cmd, CONTROL_PERIOD_S);
+        self.distance += step.distance_m;
+        if self.config.trajectory_stride > 0 && tick % self.config.trajectory_stride as u64 == 0 {
+            self.trajectory.push(TrajectoryPoint {
+                time_s,
+                pose,
+                linear_mps: cmd.linear_mps,
+                angular_rps: cmd.angular_rps,
+            });
+        }
+        self.sensed = false;
+        self.tick += 1;
+        if step.collided {
+            self.finish(TrialEnd::Collision, time_s + CONTROL_PERIOD_S);
+        } else if self.tick >= self.ticks {
+            self.finish(TrialEnd::Cap, self.ticks as f64 * CONTROL_PERIOD_S);
+        }
+        self.is_finished()
+    }
+
+    fn finish(&mut self, end: TrialEnd, time_s: f64) {
+        let final_pose = self.robot.pose();
+        let mut trajectory = std::mem::take(&mut self.trajectory);
+        if trajectory.last().is_none_or(|p| p.time_s < time_s) {
+            trajectory.push(TrajectoryPoint { time_s, pose: final_pose, ..Default::default() });
+        }
+        self.outcome = Some(TrialOutcome {
+            time_s,
+            end,
+            distance_m: self.distance,
+            final_pose,
+            trajectory,
+            turn_reversals: self.reversals.count(),
+        });
+    }
+
+    /// The outcome, once the trial has ended.
+    pub fn outcome(&self) -> Option<&TrialOutcome> {
+        self.outcome.as_ref()
+    }
+
+    /// The outcome of the ended trial. Panics while it runs.
+    pub fn into_outcome(self) -> TrialOutcome {
+        self.outcome.expect("the trial has ended")
+    }
 }
 
 #[cfg(test)]
