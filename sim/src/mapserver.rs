@@ -148,12 +148,27 @@ pub struct MapMeta {
 pub fn load(yaml: &Path) -> Result<Grid, MapError> {
     let meta = read_meta(yaml)?;
     let (image, has_alpha) = read_image(yaml, &meta.image)?;
+    to_grid(&image, has_alpha, &meta, yaml)
+}
+
+/// Loads a map from the YAML text and the bytes of its image, as [`load`] does from files (the
+/// fuzz target and the tests feed it); `yaml` names the descriptor in errors, and its `image`
+/// field names the image in errors only.
+pub fn load_from_bytes(text: &str, image: &[u8], yaml: &Path) -> Result<Grid, MapError> {
+    let meta = parse_meta(text, yaml)?;
+    let reader = image::ImageReader::new(std::io::Cursor::new(image));
+    let (image, has_alpha) = decode_image(reader, &meta.image)?;
+    to_grid(&image, has_alpha, &meta, yaml)
+}
+
+/// Classifies every pixel into the grid (rows flipped).
+fn to_grid(image: &image::RgbaImage, has_alpha: bool, meta: &MapMeta, yaml: &Path) -> Result<Grid, MapError> {
     let (width, height) = (image.width() as usize, image.height() as usize);
     let mut occupied = vec![true; width * height];
     for (x, y, pixel) in image.enumerate_pixels() {
         // Image row 0 is the top of the map, grid row 0 the bottom.
         let row = height - 1 - y as usize;
-        occupied[row * width + x as usize] = !is_free(pixel.0, has_alpha, &meta);
+        occupied[row * width + x as usize] = !is_free(pixel.0, has_alpha, meta);
     }
     Grid::new(width, height, meta.resolution, meta.origin, occupied)
         .map_err(|source| MapError::Grid { path: yaml.to_path_buf(), source })
@@ -250,9 +265,20 @@ fn read_image(yaml: &Path, image: &Path) -> Result<(image::RgbaImage, bool), Map
     if !image.is_file() {
         return Err(MapError::ImageNotFound { path: yaml.to_path_buf(), image: image.to_path_buf() });
     }
-    let unsupported = |reason: String| MapError::UnsupportedImage { image: image.to_path_buf(), reason };
     let reader = image::ImageReader::open(image)
-        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| MapError::ImageDecode { image: image.to_path_buf(), source: image::ImageError::IoError(e) })?;
+    decode_image(reader, image)
+}
+
+/// Decodes a PNG or PGM, recognised by its contents, widened to RGBA, and tells whether it had
+/// an alpha channel; `image` names it in errors.
+fn decode_image<R: std::io::BufRead + std::io::Seek>(
+    reader: image::ImageReader<R>,
+    image: &Path,
+) -> Result<(image::RgbaImage, bool), MapError> {
+    let unsupported = |reason: String| MapError::UnsupportedImage { image: image.to_path_buf(), reason };
+    let reader = reader
+        .with_guessed_format()
         .map_err(|e| MapError::ImageDecode { image: image.to_path_buf(), source: image::ImageError::IoError(e) })?;
     match reader.format() {
         Some(image::ImageFormat::Png | image::ImageFormat::Pnm) => {}
