@@ -7,7 +7,7 @@
 //! | Offset   | Size | Content                                                     |
 //! |----------|------|-------------------------------------------------------------|
 //! | 0        | 8    | magic `4D 4D 41 45 57 54 53 0A` (`"MMAEWTS\n"`)             |
-//! | 8        | 2    | format version (u16), currently `01 00`                     |
+//! | 8        | 2    | format version (u16), currently `02 00`; `01 00` is read too |
 //! | 10       | 8    | payload length `N` (u64)                                    |
 //! | 18       | `N`  | payload: the [`Model`] in postcard                          |
 //! | 18 + `N` | 4    | CRC-32 of the payload (u32; IEEE/zlib, Python's `zlib.crc32`) |
@@ -36,7 +36,8 @@
 //! | &nbsp;&nbsp;`inputs`, `outputs`         | varint, varint                                |
 //! | &nbsp;&nbsp;`activation`                | varint: `00` sigmoid, `01` linear             |
 //! | &nbsp;&nbsp;`tied_to`                   | `00`, or `01` + varint                        |
-//! | &nbsp;&nbsp;`weights`, `bias`           | varint count + f32s, each                     |
+//! | &nbsp;&nbsp;`weights`                   | matrix (below)                                |
+//! | &nbsp;&nbsp;`bias`                      | varint count + f32s                           |
 //! | `metadata.dataset_digests`              | varint count + strings                        |
 //! | `metadata.seed`                         | varint                                        |
 //! | `metadata.hyperparameters`              | varint count + (string, string)               |
@@ -45,7 +46,25 @@
 //! | `metadata.tool_version`                 | string                                        |
 //! | `metadata.created_unix_s`               | varint                                        |
 //!
-//! Encoding is deterministic, so saving a loaded file reproduces it byte for byte.
+//! A weight matrix (version 2) is tagged with its element type:
+//!
+//! | Tag  | Then                                                                           |
+//! |------|--------------------------------------------------------------------------------|
+//! | `00` | f32: varint count + f32s                                                       |
+//! | `01` | f16: varint byte count (2 per weight) + IEEE half-precision weights, each 2 bytes little-endian |
+//!
+//! A matrix is written as f16 exactly when each of its weights is a half-precision number
+//! ([`crate::Layer::element_type`]), which `mmae weights compact` arranges where the commands
+//! allow; reading widens each half exactly to `f32`, so nothing is lost either way. The CRC
+//! covers the payload in both forms, and a loaded model passes [`Model::validate`] whatever its
+//! matrices were stored as.
+//!
+//! # Version 1
+//!
+//! Version 1 files (every matrix f32) are read as they are: their layers' `weights` are a
+//! varint count + f32s with no tag. Saving always writes version 2.
+//!
+//! Encoding is deterministic, so saving a loaded version 2 file reproduces it byte for byte.
 
 use alloc::vec::Vec;
 use core::fmt;
@@ -55,8 +74,10 @@ use crate::validate::ModelError;
 
 /// First 8 bytes of every `.mmae` file.
 pub const MAGIC: [u8; 8] = *b"MMAEWTS\n";
-/// The format version this build writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+/// The format version this build writes (it reads this and [`FORMAT_VERSION_F32_ONLY`]).
+pub const FORMAT_VERSION: u16 = 2;
+/// The first version, every matrix f32 and untagged; still read.
+pub const FORMAT_VERSION_F32_ONLY: u16 = 1;
 /// Bytes before the payload: magic, version, payload length.
 pub const HEADER_LEN: usize = 18;
 /// Bytes after the payload: the CRC-32.
@@ -71,8 +92,12 @@ pub enum LoadError {
         /// The first bytes of the file (up to 8).
         found: Vec<u8>,
     },
-    /// The version field is not [`FORMAT_VERSION`].
-    #[error("format version {found} is not supported (this build reads version {})", FORMAT_VERSION)]
+    /// The version field is neither [`FORMAT_VERSION`] nor [`FORMAT_VERSION_F32_ONLY`].
+    #[error(
+        "format version {found} is not supported (this build reads versions {} and {})",
+        FORMAT_VERSION_F32_ONLY,
+        FORMAT_VERSION
+    )]
     UnsupportedVersion {
         /// The version found.
         found: u16,
@@ -174,7 +199,7 @@ impl fmt::Display for Bytes<'_> {
 /// Encodes a valid model as a complete `.mmae` file.
 pub fn to_bytes(model: &Model) -> Result<Vec<u8>, SaveError> {
     model.validate()?;
-    let payload = postcard::to_allocvec(model).map_err(|source| SaveError::Encode { source })?;
+    let payload = crate::wire::encode(model).map_err(|source| SaveError::Encode { source })?;
     let mut out = Vec::with_capacity(HEADER_LEN + payload.len() + TRAILER_LEN);
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -193,11 +218,12 @@ pub fn from_bytes(bytes: &[u8]) -> Result<Model, LoadError> {
     }
     // The version is read before the rest of the header so that a newer format with a
     // different header is reported as such rather than as damage.
-    if let Some(v) = bytes.get(8..10) {
-        let found = u16::from_le_bytes([v[0], v[1]]);
-        if found != FORMAT_VERSION {
-            return Err(LoadError::UnsupportedVersion { found });
-        }
+    let version = match bytes.get(8..10) {
+        Some(v) => u16::from_le_bytes([v[0], v[1]]),
+        None => FORMAT_VERSION,
+    };
+    if version != FORMAT_VERSION && version != FORMAT_VERSION_F32_ONLY {
+        return Err(LoadError::UnsupportedVersion { found: version });
     }
     let Some(length) = bytes.get(10..HEADER_LEN) else {
         return Err(LoadError::Truncated { part: "header", needed: HEADER_LEN as u64, found: len });
@@ -222,7 +248,12 @@ pub fn from_bytes(bytes: &[u8]) -> Result<Model, LoadError> {
     if len > needed {
         return Err(LoadError::TrailingBytes { count: len - needed });
     }
-    let (model, rest) = postcard::take_from_bytes::<Model>(payload).map_err(|source| LoadError::Decode { source })?;
+    let decoded = if version == FORMAT_VERSION_F32_ONLY {
+        postcard::take_from_bytes::<Model>(payload)
+    } else {
+        crate::wire::decode(payload)
+    };
+    let (model, rest) = decoded.map_err(|source| LoadError::Decode { source })?;
     if !rest.is_empty() {
         return Err(LoadError::PayloadTrailingBytes { count: rest.len() });
     }

@@ -95,12 +95,14 @@ extern crate alloc;
 extern crate std;
 
 pub mod format;
+pub mod half;
 mod model;
 mod random;
 mod summary;
 mod validate;
+mod wire;
 
-pub use format::{FORMAT_VERSION, LoadError, MAGIC, SaveError, from_bytes, to_bytes};
+pub use format::{FORMAT_VERSION, FORMAT_VERSION_F32_ONLY, LoadError, MAGIC, SaveError, from_bytes, to_bytes};
 #[cfg(feature = "std")]
 pub use format::{load_path, save_path};
 pub use model::{
@@ -109,3 +111,4 @@ pub use model::{
     TrainingMetadata, WeightView,
 };
 pub use validate::ModelError;
+pub use wire::ElementType;

@@ -37,7 +37,10 @@ impl Model {
                     let target = self.layers.get(t as usize).map_or("?", |target| target.name.as_str());
                     write!(s, "weights tied to {t} ({target}, transposed)")?;
                 }
-                None => write!(s, "{} weights", l.weights.len())?,
+                None => {
+                    let stored = l.element_type().unwrap_or(crate::ElementType::F32);
+                    write!(s, "{} weights ({stored})", l.weights.len())?;
+                }
             }
             writeln!(s, ", {} bias", l.bias.len())?;
         }

@@ -1,19 +1,29 @@
 //! The `.mmae` file format: round trips, layout and every kind of damage the loader refuses.
 
-use mmae_weights::{FORMAT_VERSION, LoadError, MAGIC, Model, ModelError, ModelKind, SaveError, from_bytes, to_bytes};
+use mmae_weights::{
+    ElementType, FORMAT_VERSION, FORMAT_VERSION_F32_ONLY, LoadError, MAGIC, Model, ModelError, ModelKind, SaveError,
+    from_bytes, to_bytes,
+};
 
-/// Frames a payload the way the format does, with a correct CRC.
+/// Frames a version 1 payload (the `Model`'s own postcard layout, every matrix f32) the way
+/// the format does, with a correct CRC.
 fn frame(payload: &[u8]) -> Vec<u8> {
+    frame_as(FORMAT_VERSION_F32_ONLY, payload)
+}
+
+/// Frames a payload under any version number, with a correct CRC.
+fn frame_as(version: u16, payload: &[u8]) -> Vec<u8> {
     let mut out = Vec::new();
     out.extend_from_slice(&MAGIC);
-    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&version.to_le_bytes());
     out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     out.extend_from_slice(payload);
     out.extend_from_slice(&crc32fast::hash(payload).to_le_bytes());
     out
 }
 
-/// Encodes a model without validating it, so damaged models reach the loader's checks.
+/// Encodes a model as version 1 without validating it, so damaged models reach the loader's
+/// checks.
 fn encode_unchecked(model: &Model) -> Vec<u8> {
     frame(&postcard::to_allocvec(model).expect("encodes"))
 }
@@ -50,17 +60,121 @@ fn round_trip_reproduces_bytes() {
 fn layout_matches_the_documented_table() {
     let model = mmae();
     let bytes = to_bytes(&model).unwrap();
-    let payload = postcard::to_allocvec(&model).unwrap();
+    let payload = &bytes[18..bytes.len() - 4];
     assert_eq!(&bytes[0..8], &[0x4D, 0x4D, 0x41, 0x45, 0x57, 0x54, 0x53, 0x0A]);
-    assert_eq!(&bytes[8..10], &[0x01, 0x00]);
+    assert_eq!(&bytes[8..10], &[0x02, 0x00]);
     assert_eq!(u64::from_le_bytes(bytes[10..18].try_into().unwrap()), payload.len() as u64);
-    assert_eq!(&bytes[18..18 + payload.len()], &payload[..]);
-    assert_eq!(&bytes[18 + payload.len()..], &crc32fast::hash(&payload).to_le_bytes());
-    assert_eq!(bytes.len(), 22 + payload.len());
+    assert_eq!(&bytes[bytes.len() - 4..], &crc32fast::hash(payload).to_le_bytes());
     // kind MMAE, no frame dropout, beams 181 as a varint, sequence length 5.
     assert_eq!(&payload[..5], &[0x00, 0x00, 0xB5, 0x01, 0x05]);
-    let smae_payload = postcard::to_allocvec(&Model::random(ModelKind::Smae, true, (2, 2, 2), 0));
-    assert_eq!(&smae_payload.unwrap()[..2], &[0x01, 0x01]);
+    let smae = to_bytes(&Model::random(ModelKind::Smae, true, (2, 2, 2), 0)).unwrap();
+    assert_eq!(&smae[18..20], &[0x01, 0x01]);
+}
+
+/// The bytes of layer 0 of `model` in a version 2 file, by the documented table: after kind,
+/// frame dropout, beams, sequence length (all one-byte varints here), max range and the
+/// normalisation come the layer count and the first layer.
+fn first_layer(bytes: &[u8]) -> &[u8] {
+    let payload = &bytes[18..bytes.len() - 4];
+    let layers = &payload[4 + 4 + 24..];
+    assert_eq!(layers[0], 6, "layer count");
+    assert_eq!(layers[1] as usize, "laser_encoder".len());
+    assert_eq!(&layers[2..15], b"laser_encoder");
+    &layers[15..]
+}
+
+#[test]
+fn matrices_are_tagged_with_their_element_type() {
+    // 2 beams x 2 frames = 4 laser values, H1 = 2: layer 0 is 2 x 4.
+    let mut model = Model::random_sized(ModelKind::Mmae, false, 2, 2, (2, 1, 2), 3);
+    let f32_layer = first_layer(&to_bytes(&model).unwrap()).to_vec();
+    // inputs 4, outputs 2, sigmoid, not tied, then tag 00 (f32), 8 values, 32 bytes of f32s.
+    assert_eq!(&f32_layer[..6], &[0x04, 0x02, 0x00, 0x00, 0x00, 0x08]);
+    assert_eq!(&f32_layer[6..10], &model.layers[0].weights[0].to_le_bytes());
+    assert_eq!(model.layers[0].element_type(), Some(ElementType::F32));
+
+    model.layers[0].weights = vec![1.0, -2.0, 0.5, 0.0, -0.0, 65504.0, 0.333_251_95, 5.960_464_5e-8];
+    assert_eq!(model.layers[0].element_type(), Some(ElementType::F16));
+    let bytes = to_bytes(&model).unwrap();
+    let f16_layer = first_layer(&bytes);
+    // Tag 01 (f16), 16 bytes, the halves little-endian.
+    assert_eq!(&f16_layer[..6], &[0x04, 0x02, 0x00, 0x00, 0x01, 0x10]);
+    let halves: Vec<u16> = f16_layer[6..22].chunks(2).map(|p| u16::from_le_bytes([p[0], p[1]])).collect();
+    assert_eq!(halves, [0x3c00, 0xc000, 0x3800, 0x0000, 0x8000, 0x7bff, 0x3555, 0x0001]);
+    // Ties store nothing and have no element type.
+    assert_eq!(model.layers[4].element_type(), None);
+}
+
+#[test]
+fn f16_and_f32_matrices_round_trip_exactly() {
+    for kind in [ModelKind::Mmae, ModelKind::Smae] {
+        let original = Model::random(kind, true, (24, 6, 10), 21);
+        let mut compact = original.clone();
+        // Halve every other stored matrix; the rest stay f32.
+        let own: Vec<usize> = (0..compact.layers.len()).filter(|&i| !compact.layers[i].is_tied()).collect();
+        for &i in own.iter().step_by(2) {
+            compact.layers[i].round_weights_to_f16();
+        }
+        let bytes = to_bytes(&compact).unwrap();
+        let loaded = from_bytes(&bytes).unwrap();
+        assert_eq!(loaded, compact, "halves widen to the very same f32s");
+        assert_eq!(to_bytes(&loaded).unwrap(), bytes, "and write back byte for byte");
+        for (k, &i) in own.iter().enumerate() {
+            let expected = if k % 2 == 0 { ElementType::F16 } else { ElementType::F32 };
+            assert_eq!(loaded.layers[i].element_type(), Some(expected), "layer {i}");
+            // A half is within 2^-11 relative (plus the subnormal step) of the f32 it replaced.
+            for (a, b) in loaded.layers[i].weights.iter().zip(&original.layers[i].weights) {
+                assert!((a - b).abs() <= b.abs() / 2048.0 + 3e-8, "{a} vs {b}");
+            }
+        }
+        // Each half saves two bytes a weight.
+        let halved: usize = own.iter().step_by(2).map(|&i| compact.layers[i].weights.len()).sum();
+        // (Less a byte or so a matrix where the byte count's varint is longer than the count's.)
+        let saved = to_bytes(&original).unwrap().len() - bytes.len();
+        assert!(saved.abs_diff(2 * halved) <= own.len(), "saved {saved}, halved {halved}");
+        assert_eq!(original.stored_weight_bytes() - compact.stored_weight_bytes(), 2 * halved);
+    }
+}
+
+#[test]
+fn version_1_files_still_load() {
+    for kind in [ModelKind::Mmae, ModelKind::Smae] {
+        let model = Model::random(kind, false, (8, 4, 3), 4);
+        // Version 1 is the model's own postcard layout: every matrix an untagged list of f32s.
+        let v1 = frame(&postcard::to_allocvec(&model).unwrap());
+        assert_eq!(&v1[8..10], &[0x01, 0x00]);
+        let loaded = from_bytes(&v1).expect("a version 1 file loads");
+        assert_eq!(loaded, model);
+        // Saving it writes version 2 with the same numbers.
+        let v2 = to_bytes(&loaded).unwrap();
+        assert_eq!(&v2[8..10], &[0x02, 0x00]);
+        assert_eq!(from_bytes(&v2).unwrap(), model);
+        // A version 1 payload is not a version 2 one, and the other way round.
+        assert!(from_bytes(&frame_as(FORMAT_VERSION, &v1[18..v1.len() - 4])).is_err());
+        assert!(from_bytes(&frame_as(FORMAT_VERSION_F32_ONLY, &v2[18..v2.len() - 4])).is_err());
+    }
+}
+
+#[test]
+fn a_damaged_f16_matrix_is_refused() {
+    let mut model = Model::random_sized(ModelKind::Mmae, false, 2, 2, (2, 1, 2), 3);
+    model.layers[0].round_weights_to_f16();
+    let bytes = to_bytes(&model).unwrap();
+    let start = bytes.len() - 4 - first_layer(&bytes).len() + 6;
+    // Any flipped bit of the halves fails the CRC.
+    let mut flipped = bytes.clone();
+    flipped[start] ^= 0x04;
+    assert!(matches!(from_bytes(&flipped), Err(LoadError::Checksum { .. })));
+    // An infinite half with a correct CRC is refused by validation, named by layer and index.
+    let mut payload = bytes[18..bytes.len() - 4].to_vec();
+    let at = start - 18 + 2 * 3;
+    payload[at..at + 2].copy_from_slice(&0x7c00u16.to_le_bytes());
+    let err = from_bytes(&frame_as(FORMAT_VERSION, &payload)).unwrap_err();
+    assert!(err.to_string().contains("layer 0 'laser_encoder': weights[3] is inf"), "{err}");
+    // An odd number of bytes of halves is not a matrix.
+    let mut odd = bytes[18..bytes.len() - 4].to_vec();
+    odd[start - 18 - 1] = 0x0f;
+    assert!(matches!(from_bytes(&frame_as(FORMAT_VERSION, &odd)), Err(LoadError::Decode { .. })));
 }
 
 #[test]
@@ -183,7 +297,7 @@ fn bytes_after_the_checksum_are_refused() {
 
 #[test]
 fn undecodable_payload_is_a_decode_error() {
-    let bytes = frame(&[0x07, 0xFF, 0xFF]);
+    let bytes = frame_as(FORMAT_VERSION, &[0x07, 0xFF, 0xFF]);
     assert!(matches!(from_bytes(&bytes), Err(LoadError::Decode { .. })), "{:?}", from_bytes(&bytes));
     assert!(err_text(&bytes).contains("payload does not decode as a model"));
     // A payload cut short inside a layer, with a CRC that matches what is there.
