@@ -10,6 +10,7 @@ use crate::config::{EngineConfig, Kernel, KernelChoice, Mode, Precision};
 use crate::error::{EngineError, ScanError};
 use crate::kernels::{self, Matrix, padded};
 use crate::math;
+use crate::window::Window;
 
 /// Beams of one LMS200 scan.
 pub const BEAMS: usize = 181;
@@ -21,7 +22,7 @@ pub const LASER_LEN: usize = BEAMS * FRAMES;
 pub const COMMAND_LEN: usize = 2 * FRAMES;
 
 /// What one step produced.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Output {
     /// Linear velocity to send (m/s): generated, scaled by the confidence, clamped.
     pub linear_mps: f32,
@@ -45,23 +46,23 @@ pub struct Output {
 }
 
 /// The joint encoder, split so that the command path reads contiguous rows.
-struct Joint {
+pub(crate) struct Joint {
     /// `J × H1`: the columns fed by the laser branch.
-    laser: Matrix,
+    pub(crate) laser: Matrix,
     /// `J` biases; in MMAE-ZCI the command branch's constant share is folded in.
-    bias: Buf<f32>,
+    pub(crate) bias: Buf<f32>,
     /// The command branch, MMAE-PGCI only.
-    command: Option<CommandBranch>,
+    pub(crate) command: Option<CommandBranch>,
 }
 
 /// The command encoder and its share of the joint encoder (MMAE-PGCI).
-struct CommandBranch {
+pub(crate) struct CommandBranch {
     /// `J × C1`: the columns of the joint encoder fed by the command branch.
-    joint: Matrix,
+    pub(crate) joint: Matrix,
     /// `C1 × 10` command encoder weights, row-major.
-    encoder: Buf<f32>,
+    pub(crate) encoder: Buf<f32>,
     /// `C1` command encoder biases.
-    encoder_bias: Buf<f32>,
+    pub(crate) encoder_bias: Buf<f32>,
     /// The command encoder's output, padded.
     hidden: Buf<f32>,
     /// `joint.bias + joint × hidden`, padded.
@@ -69,7 +70,7 @@ struct CommandBranch {
 }
 
 /// How the laser half of the joint decoder is stored.
-enum JointLaserDecoder {
+pub(crate) enum JointLaserDecoder {
     /// MMAE: the transpose of the joint encoder's laser columns, read from [`Joint::laser`].
     Tied,
     /// SMAE: `H1 × J` rows of its own.
@@ -77,12 +78,12 @@ enum JointLaserDecoder {
 }
 
 /// The laser decoder, present only when the confidence measure is on.
-struct ConfidencePath {
-    joint_decoder: JointLaserDecoder,
+pub(crate) struct ConfidencePath {
+    pub(crate) joint_decoder: JointLaserDecoder,
     /// `H1` biases of the joint decoder's laser half, padded.
-    joint_decoder_bias: Buf<f32>,
+    pub(crate) joint_decoder_bias: Buf<f32>,
     /// The laser decoder's 905 biases, padded.
-    laser_bias: Buf<f32>,
+    pub(crate) laser_bias: Buf<f32>,
     /// The joint decoder's laser half output, padded.
     hidden: Buf<f32>,
     /// The reconstructed laser window, padded.
@@ -100,33 +101,27 @@ struct ConfidencePath {
 /// [`step`]: Engine::step
 /// [`reset`]: Engine::reset
 pub struct Engine {
-    config: EngineConfig,
-    kernel: Kernel,
+    pub(crate) config: EngineConfig,
+    pub(crate) kernel: Kernel,
     frame_dropout: bool,
     /// `(H1, C1, J)`.
-    sizes: (usize, usize, usize),
-    norm: Normalisation,
-    max_range_m: f32,
+    pub(crate) sizes: (usize, usize, usize),
+    pub(crate) norm: Normalisation,
+    pub(crate) max_range_m: f32,
 
-    /// Normalised laser window, oldest frame first, padded with zeros.
-    laser: Buf<f32>,
-    /// Which frames of the window are real scans.
-    present: [bool; FRAMES],
-    /// PGCI: the normalised commands generated while the four older frames were the newest.
-    commands: [[f32; 2]; FRAMES - 1],
-    /// PGCI: the command generated for the newest frame, once a step ran.
-    generated: Option<[f32; 2]>,
+    /// The window the next step sees.
+    window: Window,
 
     /// `H1 × 905`.
-    laser_encoder: Matrix,
-    laser_encoder_bias: Buf<f32>,
-    joint: Joint,
+    pub(crate) laser_encoder: Matrix,
+    pub(crate) laser_encoder_bias: Buf<f32>,
+    pub(crate) joint: Joint,
     /// `C1 × J`: the joint decoder rows that feed the command decoder.
-    joint_decoder_command: Matrix,
-    joint_decoder_command_bias: Buf<f32>,
+    pub(crate) joint_decoder_command: Matrix,
+    pub(crate) joint_decoder_command_bias: Buf<f32>,
     /// The two command decoder rows of the newest command, `2 × C1`, then their two biases.
-    command_decoder: Buf<f32>,
-    confidence: Option<ConfidencePath>,
+    pub(crate) command_decoder: Buf<f32>,
+    pub(crate) confidence: Option<ConfidencePath>,
 
     h_laser: Buf<f32>,
     joint_out: Buf<f32>,
@@ -141,7 +136,7 @@ impl core::fmt::Debug for Engine {
             .field("kernel", &self.kernel)
             .field("hidden_sizes", &self.sizes)
             .field("confidence", &self.config.confidence)
-            .field("frames_present", &self.present)
+            .field("frames_present", &self.window.present)
             .field("step_weight_bytes", &self.step_weight_bytes())
             .finish_non_exhaustive()
     }
@@ -186,7 +181,7 @@ fn build(
     })
 }
 
-fn dot(a: &[f32], b: &[f32]) -> f32 {
+pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
     a.iter().zip(b).map(|(a, b)| a * b).sum()
 }
 
@@ -317,10 +312,7 @@ impl Engine {
             sizes: (h1, c1, j),
             norm: model.normalisation,
             max_range_m: model.max_range_m,
-            laser: Buf::zeroed(padded(LASER_LEN)),
-            present: [false; FRAMES],
-            commands: [[0.0; 2]; FRAMES - 1],
-            generated: None,
+            window: Window::new(),
             laser_encoder,
             laser_encoder_bias,
             joint,
@@ -370,73 +362,41 @@ impl Engine {
         self.max_range_m
     }
 
-    /// Moves the window on by one frame: the oldest frame leaves, the newest slot is empty.
-    fn shift(&mut self) {
-        let x = self.laser.as_mut_slice();
-        x.copy_within(BEAMS..LASER_LEN, 0);
-        x[LASER_LEN - BEAMS..LASER_LEN].fill(0.0);
-        self.present.copy_within(1.., 0);
-        self.present[FRAMES - 1] = false;
-        self.commands.copy_within(1.., 0);
-        // A frame that was never stepped has no generated command: it feeds back as zero.
-        self.commands[FRAMES - 2] = self.generated.take().unwrap_or([0.0; 2]);
-    }
-
     /// Adds a scan as the newest frame (ranges in metres, beam 0 first).
     ///
     /// Ranges beyond the model's `max_range_m` are clamped to it, as in training. A negative,
     /// NaN or infinite range rejects the scan: the frame then enters as missing (see
     /// [`push_missing`](Engine::push_missing)) and the first bad beam is reported.
     pub fn push_scan(&mut self, ranges_m: &[f32; BEAMS]) -> Result<(), ScanError> {
-        if let Some((beam, &value)) = ranges_m.iter().enumerate().find(|(_, r)| !(r.is_finite() && **r >= 0.0)) {
-            self.push_missing();
-            return Err(ScanError::BadRange { beam, value });
-        }
-        self.shift();
-        let (mean, std, max) = (self.norm.laser_mean, self.norm.laser_std, self.max_range_m);
-        let newest = &mut self.laser.as_mut_slice()[LASER_LEN - BEAMS..LASER_LEN];
-        for (z, r) in newest.iter_mut().zip(ranges_m) {
-            *z = (r.min(max) - mean) / std;
-        }
-        self.present[FRAMES - 1] = true;
-        Ok(())
+        self.window.push_scan(&self.norm, self.max_range_m, ranges_m)
     }
 
     /// Adds a missing frame: it enters as zeros after normalisation, the value the network
     /// was trained with for missing data.
     pub fn push_missing(&mut self) {
-        self.shift();
+        self.window.push_missing();
     }
 
     /// Forgets every frame and fed-back command, as after load.
     pub fn reset(&mut self) {
-        self.laser.as_mut_slice().fill(0.0);
-        self.present = [false; FRAMES];
-        self.commands = [[0.0; 2]; FRAMES - 1];
-        self.generated = None;
+        self.window.reset();
     }
 
     /// The normalised laser window the next step sees, oldest frame first (905 values).
     pub fn laser_window(&self) -> &[f32] {
-        &self.laser.as_slice()[..LASER_LEN]
+        &self.window.laser.as_slice()[..LASER_LEN]
     }
 
     /// The normalised command input the next step sees: in PGCI the generated commands of the
     /// four older frames and zero for the newest; all zeros in ZCI; in SMAE, which has no
     /// command input, zeros too.
     pub fn command_window(&self) -> [f32; COMMAND_LEN] {
-        let mut c = [0.0; COMMAND_LEN];
-        if self.config.mode == Mode::Pgci {
-            for (k, cmd) in self.commands.iter().enumerate() {
-                c[2 * k..2 * k + 2].copy_from_slice(cmd);
-            }
-        }
-        c
+        if self.config.mode == Mode::Pgci { self.window.command_input() } else { [0.0; COMMAND_LEN] }
     }
 
     /// Which frames of the window are real scans, oldest first.
     pub fn frames_present(&self) -> [bool; FRAMES] {
-        self.present
+        self.window.present
     }
 
     /// Runs the network on the current window and returns the command for the motors.
@@ -451,7 +411,7 @@ impl Engine {
         kernels::gemv(
             k,
             &self.laser_encoder,
-            self.laser.as_slice(),
+            self.window.laser.as_slice(),
             self.laser_encoder_bias.as_slice(),
             self.h_laser.as_mut_slice(),
         );
@@ -467,15 +427,8 @@ impl Engine {
                 self.joint_out.as_mut_slice(),
             ),
             Some(branch) => {
-                let mut input = [0.0f32; COMMAND_LEN];
-                for (slot, cmd) in self.commands.iter().enumerate() {
-                    input[2 * slot..2 * slot + 2].copy_from_slice(cmd);
-                }
-                let enc = branch.encoder.as_slice();
-                let enc_bias = branch.encoder_bias.as_slice();
-                for (u, h) in branch.hidden.as_mut_slice()[..c1].iter_mut().enumerate() {
-                    *h = math::sigmoid(enc_bias[u] + dot(&enc[u * COMMAND_LEN..(u + 1) * COMMAND_LEN], &input));
-                }
+                let input = self.window.command_input();
+                encode_commands(&branch.encoder, &branch.encoder_bias, &input, &mut branch.hidden.as_mut_slice()[..c1]);
                 kernels::gemv(
                     k,
                     &branch.joint,
@@ -502,13 +455,11 @@ impl Engine {
             self.z_command.as_mut_slice(),
         );
         kernels::sigmoid(k, &mut self.z_command.as_mut_slice()[..c1]);
-        let z = &self.z_command.as_slice()[..c1];
-        let cd = self.command_decoder.as_slice();
-        let v = cd[2 * c1] + dot(&cd[..c1], z);
-        let w = cd[2 * c1 + 1] + dot(&cd[c1..2 * c1], z);
+        let (v, w) = decode_command(&self.command_decoder, &self.z_command.as_slice()[..c1]);
 
         let error = self.reconstruction_error();
-        self.finish(v, w, error)
+        self.window.generated = Some(feedback(v, w));
+        finish(&self.config, &self.norm, v, w, error)
     }
 
     /// Runs [`step`](Engine::step) as if the window slots flagged in `missing` (oldest first)
@@ -521,20 +472,20 @@ impl Engine {
     /// frames wait on the stack.
     pub fn step_masked(&mut self, missing: [bool; FRAMES]) -> Output {
         let mut saved = [[0.0f32; BEAMS]; FRAMES];
-        let present = self.present;
-        let x = self.laser.as_mut_slice();
+        let present = self.window.present;
+        let x = self.window.laser.as_mut_slice();
         for f in (0..FRAMES).filter(|&f| missing[f]) {
             let frame = &mut x[f * BEAMS..(f + 1) * BEAMS];
             saved[f].copy_from_slice(frame);
             frame.fill(0.0);
-            self.present[f] = false;
+            self.window.present[f] = false;
         }
         let out = self.step();
-        let x = self.laser.as_mut_slice();
+        let x = self.window.laser.as_mut_slice();
         for f in (0..FRAMES).filter(|&f| missing[f]) {
             x[f * BEAMS..(f + 1) * BEAMS].copy_from_slice(&saved[f]);
         }
-        self.present = present;
+        self.window.present = present;
         out
     }
 
@@ -544,7 +495,7 @@ impl Engine {
         let k = self.kernel;
         let h1 = self.sizes.0;
         let path = self.confidence.as_mut()?;
-        let frames = self.present.iter().filter(|p| **p).count();
+        let frames = self.window.present.iter().filter(|p| **p).count();
         if frames == 0 {
             return Some(None);
         }
@@ -572,53 +523,11 @@ impl Engine {
             path.laser_bias.as_slice(),
             path.reconstruction.as_mut_slice(),
         );
-        let (x, y) = (self.laser.as_slice(), path.reconstruction.as_slice());
-        let mut sum = 0.0f32;
-        for f in (0..FRAMES).filter(|f| self.present[*f]) {
-            let range = f * BEAMS..(f + 1) * BEAMS;
-            sum += x[range.clone()].iter().zip(&y[range]).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
-        }
-        Some(Some(sum / (frames * BEAMS) as f32))
-    }
-
-    /// De-normalises, applies the confidence scaling, the sanity check and the limits.
-    fn finish(&mut self, v: f32, w: f32, error: Option<Option<f32>>) -> Output {
-        // A broken output must not poison the next four windows through the feedback.
-        self.generated = Some(if v.is_finite() && w.is_finite() { [v, w] } else { [0.0; 2] });
-        let n = &self.norm;
-        let (gv, gw) = (v * n.linear_std + n.linear_mean, w * n.angular_std + n.angular_mean);
-        let (confidence, low_confidence, scale) = match (error, &self.config.confidence) {
-            (Some(Some(e)), Some(c)) => (Some(e), e.is_nan() || e > c.threshold, c.linear_scale(e)),
-            (Some(None), Some(c)) => (None, true, c.min_linear_scale),
-            _ => (None, false, 1.0),
-        };
-        let l = &self.config.limits;
-        let sane = gv.is_finite() && gw.is_finite() && gv.abs() <= l.sanity_max_abs && gw.abs() <= l.sanity_max_abs;
-        if !sane {
-            return Output {
-                linear_mps: 0.0,
-                angular_rps: 0.0,
-                generated_linear_mps: gv,
-                generated_angular_rps: gw,
-                confidence,
-                low_confidence,
-                clamped: true,
-                rejected: true,
-            };
-        }
-        let scaled = gv * scale;
-        let linear = scaled.clamp(l.linear_min_mps, l.linear_max_mps);
-        let angular = gw.clamp(-l.angular_max_rps, l.angular_max_rps);
-        Output {
-            linear_mps: linear,
-            angular_rps: angular,
-            generated_linear_mps: gv,
-            generated_angular_rps: gw,
-            confidence,
-            low_confidence,
-            clamped: linear != scaled || angular != gw,
-            rejected: false,
-        }
+        Some(Some(reconstruction_mse(
+            self.window.laser.as_slice(),
+            path.reconstruction.as_slice(),
+            &self.window.present,
+        )))
     }
 
     /// Calls `f` with every block of weights one [`step`](Engine::step) reads, in the order it
@@ -654,4 +563,75 @@ impl Engine {
         self.for_each_step_weight(|b| n += b.len());
         n
     }
+}
+
+/// De-normalises, applies the confidence scaling, the sanity check and the limits.
+pub(crate) fn finish(config: &EngineConfig, n: &Normalisation, v: f32, w: f32, error: Option<Option<f32>>) -> Output {
+    let (gv, gw) = (v * n.linear_std + n.linear_mean, w * n.angular_std + n.angular_mean);
+    let (confidence, low_confidence, scale) = match (error, &config.confidence) {
+        (Some(Some(e)), Some(c)) => (Some(e), e.is_nan() || e > c.threshold, c.linear_scale(e)),
+        (Some(None), Some(c)) => (None, true, c.min_linear_scale),
+        _ => (None, false, 1.0),
+    };
+    let l = &config.limits;
+    let sane = gv.is_finite() && gw.is_finite() && gv.abs() <= l.sanity_max_abs && gw.abs() <= l.sanity_max_abs;
+    if !sane {
+        return Output {
+            linear_mps: 0.0,
+            angular_rps: 0.0,
+            generated_linear_mps: gv,
+            generated_angular_rps: gw,
+            confidence,
+            low_confidence,
+            clamped: true,
+            rejected: true,
+        };
+    }
+    let scaled = gv * scale;
+    let linear = scaled.clamp(l.linear_min_mps, l.linear_max_mps);
+    let angular = gw.clamp(-l.angular_max_rps, l.angular_max_rps);
+    Output {
+        linear_mps: linear,
+        angular_rps: angular,
+        generated_linear_mps: gv,
+        generated_angular_rps: gw,
+        confidence,
+        low_confidence,
+        clamped: linear != scaled || angular != gw,
+        rejected: false,
+    }
+}
+
+/// The newest command as fed back to PGCI: a broken output must not poison the next four
+/// windows through the feedback.
+pub(crate) fn feedback(v: f32, w: f32) -> [f32; 2] {
+    if v.is_finite() && w.is_finite() { [v, w] } else { [0.0; 2] }
+}
+
+/// The command encoder of PGCI: `hidden[u] = sigmoid(b[u] + W[u] · input)` for `u < C1`.
+pub(crate) fn encode_commands(encoder: &Buf<f32>, bias: &Buf<f32>, input: &[f32; COMMAND_LEN], hidden: &mut [f32]) {
+    let (enc, enc_bias) = (encoder.as_slice(), bias.as_slice());
+    for (u, h) in hidden.iter_mut().enumerate() {
+        *h = math::sigmoid(enc_bias[u] + dot(&enc[u * COMMAND_LEN..(u + 1) * COMMAND_LEN], input));
+    }
+}
+
+/// The two outputs of the newest command from the command decoder's rows (`2 × C1`, then two
+/// biases) and the joint decoder's command half `z` (`C1` values).
+pub(crate) fn decode_command(command_decoder: &Buf<f32>, z: &[f32]) -> (f32, f32) {
+    let c1 = z.len();
+    let cd = command_decoder.as_slice();
+    (cd[2 * c1] + dot(&cd[..c1], z), cd[2 * c1 + 1] + dot(&cd[c1..2 * c1], z))
+}
+
+/// The mean squared difference of the window `x` and its reconstruction `y` over the present
+/// frames; at least one must be present.
+pub(crate) fn reconstruction_mse(x: &[f32], y: &[f32], present: &[bool; FRAMES]) -> f32 {
+    let mut sum = 0.0f32;
+    for f in (0..FRAMES).filter(|f| present[*f]) {
+        let range = f * BEAMS..(f + 1) * BEAMS;
+        sum += x[range.clone()].iter().zip(&y[range]).map(|(a, b)| (a - b) * (a - b)).sum::<f32>();
+    }
+    let frames = present.iter().filter(|p| **p).count();
+    sum / (frames * BEAMS) as f32
 }

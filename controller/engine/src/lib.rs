@@ -82,6 +82,11 @@
 //!
 //! `std` (default) adds [`Engine::load_path`]. Without it the crate and its dependencies use
 //! only `core` and `alloc`.
+//!
+//! `batch` adds `BatchEngine`, for evaluation: one network and a window per robot, stepping a
+//! list of robots with one pass over the weights (a matrix-matrix product instead of one
+//! matrix-vector product per robot), each robot's output bit for bit that of its own
+//! [`Engine`]. It is off by default, so the realtime build holds only the one-window engine.
 
 #![no_std]
 #![deny(missing_docs)]
@@ -90,6 +95,8 @@ extern crate alloc;
 #[cfg(feature = "std")]
 extern crate std;
 
+#[cfg(feature = "batch")]
+mod batch;
 mod buf;
 pub mod calibrate;
 mod config;
@@ -99,7 +106,10 @@ mod error;
 pub mod f16;
 mod kernels;
 mod math;
+mod window;
 
+#[cfg(feature = "batch")]
+pub use batch::BatchEngine;
 pub use config::{Avx2Cpu, Confidence, ConfigError, EngineConfig, Kernel, KernelChoice, Limits, Mode, Precision};
 pub use engine::{BEAMS, COMMAND_LEN, Engine, FRAMES, LASER_LEN, Output};
 pub use error::{CalibrateError, EngineError, ScanError};

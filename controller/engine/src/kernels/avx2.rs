@@ -35,7 +35,7 @@ impl Weight for u16 {
 /// The four horizontal sums of `a`, `b`, `c`, `d` in one register.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn hsum4(a: __m256, b: __m256, c: __m256, d: __m256) -> __m128 {
+pub(super) fn hsum4(a: __m256, b: __m256, c: __m256, d: __m256) -> __m128 {
     let ab = _mm256_hadd_ps(a, b);
     let cd = _mm256_hadd_ps(c, d);
     let abcd = _mm256_hadd_ps(ab, cd);

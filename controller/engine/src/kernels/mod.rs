@@ -18,7 +18,11 @@ use crate::f16::f32_to_f16;
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(all(feature = "batch", target_arch = "x86_64"))]
+mod avx2_batch;
 mod portable;
+#[cfg(feature = "batch")]
+mod portable_batch;
 
 /// Columns per chunk: two AVX2 registers of `f32`.
 pub(crate) const LANES: usize = 16;
@@ -158,6 +162,150 @@ pub(crate) fn gemv_t(kernel: Kernel, m: &Matrix, x: &[f32], bias: &[f32], y: &mu
         (_, Store::F16Pairs(w)) => {
             portable::gemv_t::<portable::F16Pairs>(w.as_slice().as_chunks().0, m.stride, x, bias, y)
         }
+    }
+}
+
+/// Windows one after another in a buffer: window `k` starts at `k * stride`.
+#[cfg(feature = "batch")]
+#[derive(Clone, Copy)]
+pub(crate) struct Batch<'a> {
+    pub(crate) data: &'a [f32],
+    pub(crate) stride: usize,
+}
+
+/// [`Batch`] for outputs.
+#[cfg(feature = "batch")]
+pub(crate) struct BatchMut<'a> {
+    pub(crate) data: &'a mut [f32],
+    pub(crate) stride: usize,
+}
+
+/// [`gemv`] for `n` windows at once, each output bit for bit what [`gemv`] gives for its
+/// window: `y_k[r] = bias_k[r] + Σ_c W[r, c] x_k[c]` for `r < m.rows`, `k < n`.
+///
+/// `x` needs windows of at least `m.stride` elements and `y` of at least `m.rows`; a `bias`
+/// of stride 0 is one bias for every window, else each window has its own.
+#[cfg(feature = "batch")]
+pub(crate) fn gemm(kernel: Kernel, m: &Matrix, n: usize, x: Batch<'_>, bias: Batch<'_>, y: BatchMut<'_>) {
+    if n == 0 {
+        return;
+    }
+    let reach = |stride: usize, len: usize| (n - 1) * stride + len;
+    // Shapes are fixed at load; this holds for every call the batched engine makes.
+    assert!(
+        x.stride >= m.stride
+            && x.stride % LANES == 0
+            && x.data.len() >= reach(x.stride, m.stride)
+            && (bias.stride == 0 || bias.stride >= m.rows)
+            && bias.data.len() >= reach(bias.stride, m.rows)
+            && y.stride >= m.rows
+            && y.data.len() >= reach(y.stride, m.rows),
+        "gemm shapes"
+    );
+    let (xs, bs, ys) = (x.stride, bias.stride, y.stride);
+    match (kernel, &m.store) {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: a `Kernel::Avx2` holds an `Avx2Cpu`, made only by detecting AVX2, FMA and F16C; the
+        // buffers reach as far as the kernel reads (checked above, `w` is `rows × stride`), and `y`
+        // is borrowed mutably, so it overlaps neither `x` nor `bias`.
+        (Kernel::Avx2(_), Store::F32(w)) => unsafe {
+            let (xp, bp, yp) = (x.data.as_ptr(), bias.data.as_ptr(), y.data.as_mut_ptr());
+            avx2_batch::gemm(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), (bp, bs), (yp, ys))
+        },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        (Kernel::Avx2(_), Store::F16(w)) => unsafe {
+            let (xp, bp, yp) = (x.data.as_ptr(), bias.data.as_ptr(), y.data.as_mut_ptr());
+            avx2_batch::gemm(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), (bp, bs), (yp, ys))
+        },
+        (_, Store::F32(w)) => portable_batch::gemm::<portable::F32>(
+            w.as_slice().as_chunks().0,
+            m.stride,
+            n,
+            (x.data, xs),
+            (bias.data, bs),
+            (y.data, ys),
+        ),
+        (_, Store::F16(w)) => portable_batch::gemm::<portable::F16>(
+            w.as_slice().as_chunks().0,
+            m.stride,
+            n,
+            (x.data, xs),
+            (bias.data, bs),
+            (y.data, ys),
+        ),
+        (_, Store::F16Pairs(w)) => portable_batch::gemm::<portable::F16Pairs>(
+            w.as_slice().as_chunks().0,
+            m.stride,
+            n,
+            (x.data, xs),
+            (bias.data, bs),
+            (y.data, ys),
+        ),
+    }
+}
+
+/// [`gemv_t`] for `n` windows at once, each output bit for bit what [`gemv_t`] gives:
+/// `y_k[c] = bias[c] + Σ_r x_k[r] W[r, c]` for `c < m.stride`, `k < n`.
+///
+/// `x` needs windows of at least `m.rows` elements, `y` of at least `m.stride`, and `bias`
+/// `m.stride` elements.
+#[cfg(feature = "batch")]
+pub(crate) fn gemm_t(kernel: Kernel, m: &Matrix, n: usize, x: Batch<'_>, bias: &[f32], y: BatchMut<'_>) {
+    if n == 0 {
+        return;
+    }
+    let reach = |stride: usize, len: usize| (n - 1) * stride + len;
+    assert!(
+        x.stride >= m.rows
+            && x.data.len() >= reach(x.stride, m.rows)
+            && bias.len() >= m.stride
+            && y.stride >= m.stride
+            && y.stride % LANES == 0
+            && y.data.len() >= reach(y.stride, m.stride),
+        "gemm_t shapes"
+    );
+    let (xs, ys) = (x.stride, y.stride);
+    match (kernel, &m.store) {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as in `gemm`.
+        (Kernel::Avx2(_), Store::F32(w)) => unsafe {
+            let (xp, yp) = (x.data.as_ptr(), y.data.as_mut_ptr());
+            avx2_batch::gemm_t(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), bias.as_ptr(), (yp, ys))
+        },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as in `gemm`.
+        (Kernel::Avx2(_), Store::F16(w)) => unsafe {
+            let (xp, yp) = (x.data.as_ptr(), y.data.as_mut_ptr());
+            avx2_batch::gemm_t(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), bias.as_ptr(), (yp, ys))
+        },
+        (_, Store::F32(w)) => portable_batch::gemm_t::<portable::F32>(
+            w.as_slice().as_chunks().0,
+            m.stride,
+            m.rows,
+            n,
+            (x.data, xs),
+            bias,
+            (y.data, ys),
+        ),
+        (_, Store::F16(w)) => portable_batch::gemm_t::<portable::F16>(
+            w.as_slice().as_chunks().0,
+            m.stride,
+            m.rows,
+            n,
+            (x.data, xs),
+            bias,
+            (y.data, ys),
+        ),
+        (_, Store::F16Pairs(w)) => portable_batch::gemm_t::<portable::F16Pairs>(
+            w.as_slice().as_chunks().0,
+            m.stride,
+            m.rows,
+            n,
+            (x.data, xs),
+            bias,
+            (y.data, ys),
+        ),
     }
 }
 

@@ -68,7 +68,7 @@ impl Chunk for F16Pairs {
 
 /// Adds the 16 lanes as four 4-lane groups, then across.
 #[inline(always)]
-fn sum16(a: &[f32; LANES]) -> f32 {
+pub(super) fn sum16(a: &[f32; LANES]) -> f32 {
     let mut s = [0f32; 4];
     for l in 0..4 {
         s[l] = (a[l] + a[l + 4]) + (a[l + 8] + a[l + 12]);
