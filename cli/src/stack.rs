@@ -11,7 +11,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use mmae_driver_bridge::lms200::OutputTiming;
+use mmae_emulator::lms200::OutputTiming;
 use serde_json::Value;
 
 /// One child process of the stack, stopped (SIGTERM, then SIGKILL) when dropped.

@@ -32,9 +32,9 @@ use std::cell::Cell;
 use std::os::unix::net::UnixDatagram;
 
 use mmae_driver_bridge::arcos::ModelSetting;
-use mmae_driver_bridge::arcos::emulator::{BaseState, P3dxEmulator};
+use mmae_emulator::arcos::{BaseState, P3dxEmulator};
 use mmae_driver_bridge::arcos::model::RobotModel;
-use mmae_driver_bridge::emulator::pty::PtyPort;
+use mmae_emulator::pty::PtyPort;
 use mmae_driver_bridge::motor_bridge::{Bridge, BridgeConfig, Ports};
 use mmae_ipc::{
     Clock, ControlMode, Services, SimClock, VelocityCommand, cmd_flags, create_node, open_cmd_vel,

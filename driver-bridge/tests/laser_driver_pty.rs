@@ -14,8 +14,8 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
-use mmae_driver_bridge::emulator::pty::PtyPort;
-use mmae_driver_bridge::lms200::Lms200Emulator;
+use mmae_emulator::pty::PtyPort;
+use mmae_emulator::lms200::Lms200Emulator;
 use mmae_driver_bridge::lms200::command::{BaudRate, OperatingMode, Request};
 use mmae_driver_bridge::lms200::scan::encode_scan;
 use mmae_driver_bridge::lms200::telegram::{ADDRESS_TO_SCANNER, encode_telegram};

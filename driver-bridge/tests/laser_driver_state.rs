@@ -14,7 +14,8 @@ use mmae_driver_bridge::laser_driver::{Connector, LaserDriver, LaserDriverConfig
 use mmae_driver_bridge::lms200::command::{BaudRate, OperatingMode, Request};
 use mmae_driver_bridge::lms200::scan::encode_scan;
 use mmae_driver_bridge::lms200::telegram::{ADDRESS_TO_SCANNER, encode_telegram};
-use mmae_driver_bridge::lms200::{Lms200Emulator, OutputTiming, SentScan, Units};
+use mmae_driver_bridge::lms200::Units;
+use mmae_emulator::lms200::{Lms200Emulator, OutputTiming, SentScan};
 use mmae_ipc::{Clock, LaserScan, LifecycleState, NodeStatus, SimClock, scan_flags, status_flags};
 
 const MS: u64 = 1_000_000;

@@ -18,11 +18,11 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use mmae_driver_bridge::arcos::command::Command as ArcosCommand;
-use mmae_driver_bridge::arcos::emulator::{BaseState, P3dxEmulator, SessionState};
+use mmae_emulator::arcos::{BaseState, P3dxEmulator, SessionState};
 use mmae_driver_bridge::arcos::model::RobotModel;
 use mmae_driver_bridge::arcos::packet::PacketParser;
 use mmae_driver_bridge::arcos::sip::StandardSip;
-use mmae_driver_bridge::emulator::pty::PtyPort;
+use mmae_emulator::pty::PtyPort;
 use mmae_ipc::{
     ControlMode, NodeStatus, Odometry, Publisher, Services, Subscriber, VelocityCommand, monotonic_now_ns, odom_flags,
     open_cmd_vel, open_odom, open_status, status_flags,

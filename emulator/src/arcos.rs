@@ -36,17 +36,15 @@
 //! [`take_sim_pose`]: P3dxEmulator::take_sim_pose
 //! [`take_sim_stat_due`]: P3dxEmulator::take_sim_stat_due
 
-use super::command::{Argument, Command, CommandError, id};
-use super::config_packet::ConfigPacket;
-use super::model::{ConversionFactors, RobotModel};
-use super::odometry::normalize_angle;
-use super::packet::{self, FrameError, Packet, PacketParser};
-use super::sim;
-use super::sip::{SipIo, StandardSip};
+use mmae_driver_bridge::arcos::command::{self, Argument, Command, CommandError, id};
+use mmae_driver_bridge::arcos::config_packet::ConfigPacket;
+use mmae_driver_bridge::arcos::model::{ConversionFactors, RobotModel};
+use mmae_driver_bridge::arcos::odometry::normalize_angle;
+use mmae_driver_bridge::arcos::packet::{self, FrameError, Packet, PacketParser};
+use mmae_driver_bridge::arcos::sim;
+use mmae_driver_bridge::arcos::sip::{SipIo, StandardSip};
 
-/// The robot name the emulator reports in its SYNC2 reply and CONFIGpac; clients (the motor
-/// bridge) recognise the emulator by it.
-pub const EMULATOR_NAME: &str = "mmae-emulator";
+pub use mmae_driver_bridge::arcos::sim::EMULATOR_NAME;
 
 /// The simulated base as the simulator has it now, SI units, in the world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -175,7 +173,7 @@ pub struct EmulatorStats {
     pub sips: u64,
 }
 
-/// What a client asked of the simulator extensions ([`sim`](super::sim)): the laser's sweep.
+/// What a client asked of the simulator extensions ([`sim`](mmae_driver_bridge::arcos::sim)): the laser's sweep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SimLaserRequest {
     /// 0 off, 1 on (0x60 packets), 2 on with extended packets (0x61).
@@ -564,11 +562,11 @@ impl Controller {
     fn handle_handshake(&mut self, command: u8, now_s: f64, out: &mut Vec<u8>) {
         match (self.session, command) {
             (_, id::SYNC0) => {
-                super::command::encode_bare(id::SYNC0, out);
+                command::encode_bare(id::SYNC0, out);
                 self.session = SessionState::Sync1;
             }
             (SessionState::Sync1, id::SYNC1) => {
-                super::command::encode_bare(id::SYNC1, out);
+                command::encode_bare(id::SYNC1, out);
                 self.session = SessionState::Sync2;
             }
             (SessionState::Sync2, id::SYNC2) => {
@@ -719,11 +717,26 @@ impl Controller {
     }
 }
 
+/// The ARCOS fuzz entry point with the robot's side: arbitrary bytes through the client's
+/// parsers and decoders ([`mmae_driver_bridge::arcos::fuzz_parse`]) and then into an emulated
+/// controller, which moves and sends a SIP. It must return for every input without a panic.
+pub fn fuzz_parse(bytes: &[u8]) {
+    mmae_driver_bridge::arcos::fuzz_parse(bytes);
+    let mut emulator = P3dxEmulator::new(RobotModel::P3dx);
+    let mut out = Vec::new();
+    emulator.receive(bytes, 0.0, &mut out);
+    let (v, w) = emulator.motion(0.1, 0.1);
+    debug_assert!(v.is_finite() && w.is_finite());
+    if emulator.sip_due(0.1) {
+        emulator.send_sip(&BaseState::default(), 0.1, &mut out);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::arcos::command::encode_int;
-    use crate::arcos::sip::TYPE_STOPPED;
+    use mmae_driver_bridge::arcos::command::encode_int;
+    use mmae_driver_bridge::arcos::sip::TYPE_STOPPED;
 
     fn packets(bytes: &[u8]) -> Vec<(u8, Vec<u8>)> {
         let mut parser = PacketParser::new();

@@ -8,8 +8,8 @@
 //! collision until the base is free again. Unlike a time-to-collision trial, the emulator keeps
 //! running after a collision, so a client can back away.
 
-use crate::arcos::RobotModel;
-use crate::arcos::model::ConversionFactors;
+use mmae_driver_bridge::arcos::RobotModel;
+use mmae_driver_bridge::arcos::model::ConversionFactors;
 use mmae_sim::body::Body;
 use mmae_sim::geometry::Pose;
 use mmae_sim::grid::Grid;
@@ -175,9 +175,9 @@ mod tests {
 
     #[test]
     fn the_sip_rotation_of_a_turning_base_is_its_rotation() {
-        use crate::arcos::emulator::{BaseState, P3dxEmulator};
-        use crate::arcos::packet::{Packet, PacketParser};
-        use crate::arcos::sip::StandardSip;
+        use crate::arcos::{BaseState, P3dxEmulator};
+        use mmae_driver_bridge::arcos::packet::{Packet, PacketParser};
+        use mmae_driver_bridge::arcos::sip::StandardSip;
         let world = World::builtin("endless").unwrap();
         let mut base = SimulatedBase::new(Body::P3DX, world.start_poses[0]);
         base.step(&world.grid, VelocityCommand::new(0.2, 0.7), 0.1, 0.0);

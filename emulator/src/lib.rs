@@ -13,8 +13,10 @@
 //! commands on its standard input, one a line ([`Control`]): fault switches per line, a status
 //! request, quit.
 
+pub mod arcos;
 pub mod base;
 pub mod faults;
+pub mod lms200;
 pub mod pty;
 pub mod runner;
 pub mod transmitter;
@@ -31,11 +33,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::{Value, json};
 
-use crate::arcos::emulator::{BaseState, P3dxEmulator, SimLaserRequest};
-use crate::arcos::model::RobotModel;
-use crate::arcos::sim::{LaserPacket, SimStat};
-use crate::lms200::BaudRate;
-use crate::lms200::emulator::{Lms200Emulator, OutputTiming, SentScan};
+use crate::arcos::{BaseState, P3dxEmulator, SimLaserRequest};
+use crate::lms200::{Lms200Emulator, OutputTiming, SentScan};
+use mmae_driver_bridge::arcos::model::RobotModel;
+use mmae_driver_bridge::arcos::sim::{LaserPacket, SimStat};
+use mmae_driver_bridge::lms200::BaudRate;
 use base::SimulatedBase;
 use faults::{Fault, LineFaults};
 use glam::DVec2;
@@ -778,7 +780,7 @@ fn scan_report(sent: &SentScan, mono_origin_ns: u64) -> Value {
 fn arcos_rates_agree(host: Option<u32>, device: u32) -> bool {
     match host {
         Some(rate) if rate == device => true,
-        Some(rate) => !crate::arcos::command::id::HOST_BAUD_RATES.contains(&rate),
+        Some(rate) => !mmae_driver_bridge::arcos::command::id::HOST_BAUD_RATES.contains(&rate),
         None => false,
     }
 }

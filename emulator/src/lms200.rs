@@ -31,19 +31,18 @@
 use core::fmt;
 use core::str::FromStr;
 
-use super::command::{
+use mmae_driver_bridge::lms200::command::{
     BaudRate, CONFIG_LEN, Config, INSTALLATION_PASSWORD, OperatingMode, Request, STATUS_DATA_LEN, StatusReply,
     UNKNOWN_COMMAND_REPLY, measuring_mode,
 };
-use super::scan::{BEAMS, encode_scan};
-use super::telegram::{ACK, ADDRESS_FROM_SCANNER, Frame, NACK, StreamParser, encode_telegram};
-use super::units::Units;
-use crate::emulator::transmitter::Transmitter;
+use mmae_driver_bridge::lms200::scan::{BEAMS, encode_scan};
+use mmae_driver_bridge::lms200::telegram::{ACK, ADDRESS_FROM_SCANNER, Frame, NACK, StreamParser, encode_telegram};
+use crate::transmitter::Transmitter;
+use mmae_driver_bridge::lms200::units::Units;
 
 /// The type string the emulator reports to `0x3A`.
 pub const EMULATOR_TYPE: &str = "LMS200;30106 (mmae emulator)";
-/// What a driver looks for in the type string to know it talks to the emulator.
-pub const EMULATOR_MARK: &str = "(mmae emulator)";
+pub use mmae_driver_bridge::lms200::command::EMULATOR_MARK;
 /// The system software version in the emulator's status reply.
 const SOFTWARE_VERSION: &[u8; 7] = b"V02.30 ";
 /// Mirror revolutions per second: one sweep each.
@@ -328,7 +327,7 @@ impl Lms200Emulator {
     /// Encodes the sweep `sweep` (metres; INFINITY = no return, NaN = invalid) as a `0xB0`
     /// telegram in the current units and puts it on the line at its start.
     pub fn send_scan(&mut self, sweep: Sweep, ranges_m: &[f32; BEAMS]) -> SentScan {
-        let mut bytes = Vec::with_capacity(super::scan::SCAN_TELEGRAM_LEN);
+        let mut bytes = Vec::with_capacity(mmae_driver_bridge::lms200::scan::SCAN_TELEGRAM_LEN);
         encode_scan(ranges_m, self.units(), STATUS_OK, &mut bytes);
         self.send_scan_bytes(sweep, &bytes)
     }
@@ -429,12 +428,24 @@ fn reply(command: u8, data: &[u8], out: &mut Vec<u8>) {
     let _ = encode_telegram(ADDRESS_FROM_SCANNER, &payload, out);
 }
 
+/// The laser fuzz entry point with the scanner's side: arbitrary bytes through the driver's
+/// parsers ([`mmae_driver_bridge::lms200::fuzz_parse`]) and then into an emulator as a host
+/// would send them; returns the host parser's counters. It must never panic, whatever the input.
+pub fn fuzz_parse(bytes: &[u8]) -> mmae_driver_bridge::lms200::ParserStats {
+    let stats = mmae_driver_bridge::lms200::fuzz_parse(bytes);
+    let mut emulator = Lms200Emulator::new();
+    emulator.receive(bytes, 0.0);
+    let mut out = Vec::new();
+    emulator.transmit(f64::MAX, &mut out);
+    stats
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lms200::command::Reply;
-    use crate::lms200::scan::{SCAN_TELEGRAM_LEN, Scan};
-    use crate::lms200::telegram::{ADDRESS_TO_SCANNER, Telegram};
+    use mmae_driver_bridge::lms200::command::Reply;
+    use mmae_driver_bridge::lms200::scan::{SCAN_TELEGRAM_LEN, Scan};
+    use mmae_driver_bridge::lms200::telegram::{ADDRESS_TO_SCANNER, Telegram};
 
     /// Sends `request` at `now_s` and returns what is on the line once the reply is out.
     fn request(lms: &mut Lms200Emulator, request: Request, now_s: f64) -> Vec<Frame> {

@@ -175,7 +175,7 @@ fn remove_symlink(path: &Path) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::{Endpoint, Link};
+    use mmae_driver_bridge::link::{Endpoint, Link};
     use std::time::{Duration, Instant};
 
     fn read_until(link: &mut Link, n: usize) -> io::Result<Vec<u8>> {

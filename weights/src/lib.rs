@@ -53,8 +53,9 @@
 //!
 //! # Features
 //!
-//! The crate is `no_std` with `alloc`. The default feature `std` adds `load_path` and
-//! `save_path`. The error types implement [`core::error::Error`], which is
+//! The crate is `no_std` with `alloc`. The default feature `std` adds `load_path`,
+//! `save_path` and [`shipped`], the one place that finds the shipped models
+//! (`shipped::path(Shipped::Smae)`). The error types implement [`core::error::Error`], which is
 //! `std::error::Error`, in every build.
 //!
 //! # Example
@@ -98,6 +99,8 @@ pub mod format;
 pub mod half;
 mod model;
 mod random;
+#[cfg(feature = "std")]
+pub mod shipped;
 mod summary;
 mod validate;
 mod wire;

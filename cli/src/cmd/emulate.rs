@@ -7,9 +7,9 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result, bail};
 use mmae_driver_bridge::arcos::model::RobotModel;
-use mmae_driver_bridge::emulator::runner::{self, RunOptions};
-use mmae_driver_bridge::emulator::{Emulator, EmulatorConfig, SimLaserOptions};
-use mmae_driver_bridge::lms200::OutputTiming;
+use mmae_emulator::runner::{self, RunOptions};
+use mmae_emulator::{Emulator, EmulatorConfig, SimLaserOptions};
+use mmae_emulator::lms200::OutputTiming;
 use mmae_ipc::Services;
 use mmae_ipc::clock::MonotonicClock;
 use mmae_sim::{Pose, World};

@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use mmae_driver_bridge::emulator::Emulator;
+use mmae_emulator::Emulator;
 use mmae_ipc::{GroundTruth, Publisher, Services, open_ground_truth, truth_flags};
 
 /// Seconds between two ground-truth messages (the SIPs come every 100 ms; the view moves the

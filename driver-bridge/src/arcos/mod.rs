@@ -1,6 +1,6 @@
 //! The Pioneer P3-DX ARCOS protocol: packets, the checksum, client commands, server
-//! information packets, conversion factors per model, pose integration, and an emulated
-//! controller.
+//! information packets, conversion factors per model, pose integration (the emulated
+//! controller is `mmae_emulator::arcos`).
 //!
 //! - [`packet`]: framing (`0xFA 0xFB`, byte count, body, [`checksum`]) and a stream parser that
 //!   skips garbage, resynchronises and counts what it dropped;
@@ -11,7 +11,6 @@
 //!   wrapping position counters to a continuous pose;
 //! - [`sim`]: the simulators' extensions (MobileSim, AMRISim): their laser over the robot
 //!   connection, the true pose (SIMSTAT), placing the robot;
-//! - [`emulator`]: an ARCOS server for tests and `mmae emulate`.
 //!
 //! Device units (mm, mm/s, degrees, ARCOS angle and position units) stay inside this module;
 //! [`model::ConversionFactors`] and [`odometry`] hand out SI. The byte layouts follow ARIA
@@ -22,7 +21,6 @@
 pub mod checksum;
 pub mod command;
 pub mod config_packet;
-pub mod emulator;
 pub mod model;
 pub mod odometry;
 pub mod packet;
@@ -32,16 +30,15 @@ pub mod sip;
 pub use checksum::checksum;
 pub use command::{Argument, Command, CommandError};
 pub use config_packet::ConfigPacket;
-pub use emulator::{BaseState, P3dxEmulator};
 pub use model::{ConversionFactors, ModelSetting, RobotModel};
 pub use odometry::{OdometryIntegrator, Pose};
 pub use packet::{FrameError, Packet, PacketParser, ParserStats};
 pub use sip::StandardSip;
 
 /// Feeds arbitrary bytes through the stream parser and every decoder (command, SIP, CONFIGpac),
-/// re-encodes what decoded and checks that it decodes to the same again, and drives an
-/// emulator with the bytes: the entry point of the `arcos_parse` fuzz target and of a property
-/// test. It must return for every input without a panic; the consistency checks are debug
+/// re-encodes what decoded and checks that it decodes to the same again: the entry point of the
+/// `arcos_parse` fuzz target and of a property test (`mmae_emulator::arcos::fuzz_parse` also
+/// drives an emulated controller with the bytes). It must return for every input without a panic; the consistency checks are debug
 /// assertions, so they are active under `cargo fuzz` and in tests.
 pub fn fuzz_parse(bytes: &[u8]) {
     let mut parser = PacketParser::new();
@@ -71,12 +68,4 @@ pub fn fuzz_parse(bytes: &[u8]) {
     let stats = parser.stats();
     debug_assert_eq!(delivered + stats.dropped_bytes + parser.pending() as u64, bytes.len() as u64);
 
-    let mut emulator = P3dxEmulator::new(RobotModel::P3dx);
-    let mut out = Vec::new();
-    emulator.receive(bytes, 0.0, &mut out);
-    let (v, w) = emulator.motion(0.1, 0.1);
-    debug_assert!(v.is_finite() && w.is_finite());
-    if emulator.sip_due(0.1) {
-        emulator.send_sip(&BaseState::default(), 0.1, &mut out);
-    }
 }

@@ -52,6 +52,10 @@ pub mod id {
     pub const SRISIM_LRF_SET_RES: u8 = 38;
 }
 
+/// The robot name the mmae emulator reports in its SYNC2 reply and CONFIGpac; clients (the motor
+/// bridge) recognise the emulator by it.
+pub const EMULATOR_NAME: &str = "mmae-emulator";
+
 /// Packet type of a laser packet.
 pub const TYPE_LASER: u8 = 0x60;
 /// Packet type of an extended laser packet.

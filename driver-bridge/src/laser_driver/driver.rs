@@ -41,7 +41,7 @@ use super::port::{Connector, Port};
 use super::status::{Counters, Phase};
 use crate::backoff::Backoff;
 use crate::lms200::command::UNKNOWN_COMMAND_REPLY;
-use crate::lms200::emulator::EMULATOR_MARK;
+use crate::lms200::command::EMULATOR_MARK;
 use crate::lms200::scan::SCAN_COMMAND;
 use crate::lms200::telegram::{ADDRESS_TO_SCANNER, encode_telegram};
 use crate::lms200::{

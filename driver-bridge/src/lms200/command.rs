@@ -35,6 +35,9 @@ pub const fn reply_command(request: u8) -> u8 {
 /// "request denied").
 pub const UNKNOWN_COMMAND_REPLY: u8 = 0x92;
 
+/// What a driver looks for in the type string (`0x3A`) to know it talks to the mmae emulator.
+pub const EMULATOR_MARK: &str = "(mmae emulator)";
+
 /// The password of installation mode (sicktoolbox `DEFAULT_SICK_LMS_2XX_SICK_PASSWORD`).
 pub const INSTALLATION_PASSWORD: [u8; 8] = *b"SICK_LMS";
 

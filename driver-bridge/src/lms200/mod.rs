@@ -1,5 +1,5 @@
 //! The SICK LMS200 telegram protocol: framing and CRC, the requests a driver needs, scan
-//! telegrams, and an emulated scanner.
+//! telegrams (the emulated scanner is `mmae_emulator::lms200`).
 //!
 //! - [`crc`]: the CRC-16 of the SICK reference algorithm;
 //! - [`telegram`]: framing and a [`StreamParser`] that resynchronises on STX and counts the
@@ -7,7 +7,6 @@
 //! - [`command`]: requests (`0x20`, `0x31`, `0x3A`, `0x3B`, `0x74`, `0x77`, ...) and replies;
 //! - [`units`]: millimetre and centimetre mode;
 //! - [`scan`]: `0xB0` scans into metres, with the special values as flagged invalid beams;
-//! - [`emulator`]: the scanner's side, for tests and `mmae emulate`.
 //!
 //! Byte layouts come from the LMS2xx telegram listing as the open drivers implement it:
 //! sicktoolbox (`SickLMS2xx.cc`, `SickLMS2xxMessage.cc`, `SickLMS2xxBufferMonitor.cc`), Player's
@@ -17,20 +16,19 @@
 
 pub mod command;
 pub mod crc;
-pub mod emulator;
 pub mod scan;
 pub mod telegram;
 pub mod units;
 
 pub use command::{BaudRate, Config, OperatingMode, Reply, ReplyError, Request, StatusReply, measuring_mode};
-pub use emulator::{Lms200Emulator, OutputTiming, SentScan, Sweep};
 pub use scan::{Code, Scan, ScanError};
 pub use telegram::{Frame, ParserStats, StreamParser, Telegram};
 pub use units::Units;
 
 /// Feeds arbitrary bytes through both stream parsers and decodes whatever they find as scans
 /// and replies, as the fuzz target and its property test do; returns the host parser's counters.
-/// It must never panic, whatever the input.
+/// It must never panic, whatever the input. `mmae_emulator::lms200::fuzz_parse` adds the
+/// emulated scanner's side.
 pub fn fuzz_parse(bytes: &[u8]) -> ParserStats {
     let mut host = StreamParser::from_scanner();
     let mut scanner = StreamParser::to_scanner();
@@ -62,11 +60,6 @@ pub fn fuzz_parse(bytes: &[u8]) -> ParserStats {
             }
         }
     }
-    // The emulator sees the same bytes as a host would send them.
-    let mut emulator = Lms200Emulator::new();
-    emulator.receive(bytes, 0.0);
-    let mut out = Vec::new();
-    emulator.transmit(f64::MAX, &mut out);
     host.stats()
 }
 
