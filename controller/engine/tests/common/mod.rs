@@ -16,11 +16,14 @@ pub fn paper_model(kind: ModelKind, seed: u64) -> Model {
     Model::random(kind, false, PAPER, seed)
 }
 
-/// The trained model the project ships for `kind`: `weights/reactive/mmae.mmae` or
-/// `weights/reactive/smae.mmae` (the paper's recipe, `weights/*.mmae`, is not what ships).
+/// The trained model the project ships for `kind`: `mmae.mmae` or `smae.mmae` in
+/// `weights/shipped/` or, where it used to live, `weights/reactive/` (the paper's recipe,
+/// `weights/*.mmae`, is not what ships).
 pub fn shipped_model(kind: ModelKind) -> (String, Model) {
     let name = if kind == ModelKind::Mmae { "mmae.mmae" } else { "smae.mmae" };
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights/reactive").join(name);
+    let weights = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights");
+    let shipped = weights.join("shipped").join(name);
+    let path = if shipped.exists() { shipped } else { weights.join("reactive").join(name) };
     let model = mmae_weights::load_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     (path.display().to_string(), model)
 }
