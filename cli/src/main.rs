@@ -60,6 +60,9 @@ enum Command {
     View(cmd::view::Args),
     /// Convert data sets to MCAP logs for Foxglove, and MCAP recordings to data sets.
     Mcap(cmd::mcap::Args),
+    /// Compact a weights file (f16 matrices where the commands agree with f32), or compare
+    /// the commands of two.
+    Weights(cmd::weights::Args),
 }
 
 fn main() -> ExitCode {
@@ -81,6 +84,7 @@ fn main() -> ExitCode {
         Command::Teleop(args) => cmd::teleop::run(args),
         Command::View(args) => cmd::view::run(args),
         Command::Mcap(args) => cmd::mcap::run(args),
+        Command::Weights(args) => cmd::weights::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

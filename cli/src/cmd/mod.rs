@@ -23,6 +23,7 @@ pub mod teleop;
 pub mod train;
 pub mod view;
 pub mod view_bridge;
+pub mod weights;
 pub mod worlds;
 
 /// Parses `x,y,theta_degrees`.
