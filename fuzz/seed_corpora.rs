@@ -76,7 +76,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let text = fs::read_to_string(&yaml)?;
         seed("mapserver_load", name, &joined(&text, &image))?;
         if format == ImageFormat::Png {
-            seed("mapserver_load", "png-scale", &joined(&format!("{text}mode: scale\n"), &image))?;
+            let scale = text.replace("mode: trinary", "mode: scale");
+            seed("mapserver_load", "png-scale", &joined(&scale, &image))?;
         }
     }
     fs::remove_dir_all(&tmp)?;
