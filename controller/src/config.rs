@@ -5,6 +5,7 @@
 //! is an error. `mmae-controller --print-config` prints the defaults with their meanings.
 
 use crate::policy::DropoutConfig;
+use crate::safety::SafetyConfig;
 use serde::{Deserialize, Serialize};
 
 /// Everything the controller can be told.
@@ -33,6 +34,8 @@ pub struct ControllerConfig {
     pub max_invalid_fraction: f32,
     /// Frame-dropout thresholds.
     pub dropout: DropoutConfig,
+    /// The safety governor (on by default; the paper's experiments ran without it).
+    pub safety: SafetyConfig,
     /// Slowest linear velocity sent, m/s (the P3-DX data sets never reverse).
     pub min_linear_mps: f32,
     /// Fastest linear velocity sent, m/s.
@@ -58,6 +61,7 @@ impl Default for ControllerConfig {
             stale_after_s: 0.25,
             max_invalid_fraction: 0.2,
             dropout: DropoutConfig::default(),
+            safety: SafetyConfig::default(),
             min_linear_mps: 0.0,
             max_linear_mps: 0.45,
             max_angular_rps: 1.0,
@@ -95,6 +99,31 @@ impl ControllerConfig {
         let c: Self = toml::from_str(text).map_err(|e| ConfigError::Parse(e.to_string()))?;
         c.validate()?;
         Ok(c)
+    }
+
+    /// The engine configuration this controller configuration runs `mode` at `precision` with:
+    /// its velocity limits, and the confidence measure when `confidence_threshold` is above 0.
+    /// The daemon and the evaluation (`mmae eval`) both build their engines through it, so the
+    /// evaluation measures what the robot runs.
+    pub fn engine_config(
+        &self,
+        mode: mmae_engine::Mode,
+        precision: mmae_engine::Precision,
+    ) -> mmae_engine::EngineConfig {
+        let config = mmae_engine::EngineConfig::new(mode).with_precision(precision).with_limits(mmae_engine::Limits {
+            linear_min_mps: self.min_linear_mps,
+            linear_max_mps: self.max_linear_mps,
+            angular_max_rps: self.max_angular_rps,
+            ..mmae_engine::Limits::default()
+        });
+        if self.confidence_threshold > 0.0 {
+            config.with_confidence(mmae_engine::Confidence {
+                threshold: self.confidence_threshold,
+                min_linear_scale: self.confidence_min_linear_scale,
+            })
+        } else {
+            config
+        }
     }
 
     /// Checks every value's range; an error names the key. Every period and duration is finite
@@ -137,6 +166,9 @@ impl ControllerConfig {
         if !(0.0..=1.0).contains(&self.confidence_min_linear_scale) {
             return bad("confidence_min_linear_scale", &self.confidence_min_linear_scale, "must be in 0..1");
         }
+        if let Err((key, value, requirement)) = self.safety.validate() {
+            return bad(key, &value, requirement);
+        }
         Ok(())
     }
 
@@ -178,7 +210,25 @@ impl ControllerConfig {
              # More missing frames than this in the 5-frame window stop the robot.\n\
              max_missing_in_window = {}\n\
              # The newest frame missing more often than this in a row stops the robot.\n\
-             max_newest_missing_in_a_row = {}\n",
+             max_newest_missing_in_a_row = {}\n\
+             \n\
+             [safety]\n\
+             # The safety governor: the linear velocity is lowered so that the robot could stop\n\
+             # before the nearest laser return in its path (the command is flagged SAFETY_LIMITED).\n\
+             enabled = {}\n\
+             # The deceleration the robot brakes at, m/s^2 (the P3-DX firmware's default).\n\
+             deceleration_mps2 = {}\n\
+             # How long a command holds before braking starts, seconds.\n\
+             reaction_s = {}\n\
+             # Room kept ahead of the stopped robot, and beside and behind it on its path, metres.\n\
+             margin_m = {}\n\
+             side_margin_m = {}\n\
+             # The footprint about the axle and the laser's place ahead of it, metres (ARIA's\n\
+             # p3dx.p: RobotLengthFront, RobotLengthRear, RobotWidth, LaserX).\n\
+             length_front_m = {}\n\
+             length_rear_m = {}\n\
+             width_m = {}\n\
+             laser_ahead_m = {}\n",
             d.period_s,
             d.min_frame_spacing_s,
             d.frame_deadline_s,
@@ -193,6 +243,15 @@ impl ControllerConfig {
             d.service_prefix,
             d.dropout.max_missing_in_window,
             d.dropout.max_newest_missing_in_a_row,
+            d.safety.enabled,
+            d.safety.deceleration_mps2,
+            d.safety.reaction_s,
+            d.safety.margin_m,
+            d.safety.side_margin_m,
+            d.safety.length_front_m,
+            d.safety.length_rear_m,
+            d.safety.width_m,
+            d.safety.laser_ahead_m,
         )
     }
 }

@@ -6,6 +6,7 @@
 
 use crate::config::ControllerConfig;
 use crate::policy::{Decision, DropoutPolicy};
+use crate::safety::SafetyGovernor;
 use mmae_engine::{Engine, Mode};
 use mmae_ipc::{Beam, ControlMode, LaserScan, ScanError, VelocityCommand, cmd_flags};
 
@@ -120,6 +121,8 @@ pub struct CoreStats {
     pub stopped: u64,
     /// Ticks that published a degraded command.
     pub degraded: u64,
+    /// Ticks whose linear velocity the safety governor lowered.
+    pub safety_limited: u64,
 }
 
 /// What one tick produced.
@@ -147,6 +150,8 @@ pub struct ControllerCore {
     stale_ns: u64,
     max_future_ns: u64,
     last_refusal: Option<ScanRefusal>,
+    /// The safety governor, holding the returns of the newest fresh scan.
+    safety: SafetyGovernor,
 }
 
 impl ControllerCore {
@@ -168,6 +173,7 @@ impl ControllerCore {
             stale_ns: seconds_to_ns(config.stale_after_s),
             max_future_ns: seconds_to_ns(config.max_future_stamp_s),
             last_refusal: None,
+            safety: SafetyGovernor::new(config.safety),
             config,
         }
     }
@@ -260,6 +266,9 @@ impl ControllerCore {
                 self.stats.fresh += 1;
                 // The scan is clean: every beam finite, non-negative.
                 let _ = self.engine.push_scan(&self.clean);
+                if let Some(s) = newest {
+                    self.safety.observe(s);
+                }
             }
             Some(reason) => {
                 match reason {
@@ -299,6 +308,13 @@ impl ControllerCore {
             if out.clamped || out.rejected {
                 command.flags |= cmd_flags::CLAMPED;
             }
+            // After every other limit, so nothing raises the speed it leaves.
+            let governed = self.safety.limit(command.linear_mps, command.angular_rps);
+            if governed.limited {
+                command.linear_mps = governed.linear_mps;
+                command.flags |= cmd_flags::SAFETY_LIMITED;
+                self.stats.safety_limited += 1;
+            }
         } else {
             command.flags |= cmd_flags::STOPPED_NO_DATA;
             self.stats.stopped += 1;
@@ -317,6 +333,7 @@ pub(crate) fn seconds_to_ns(s: f64) -> u64 {
 mod tests {
     use super::*;
     use mmae_engine::EngineConfig;
+    use crate::safety::SafetyConfig;
     use mmae_weights::{Model, ModelKind};
 
     const MS: u64 = 1_000_000;
@@ -333,6 +350,43 @@ mod tests {
         s.ranges_m.fill(2.0);
         s.recount_invalid();
         s
+    }
+
+    #[test]
+    fn the_safety_governor_stops_a_command_into_a_wall_keeps_its_turn_and_flags_it() {
+        let bytes = mmae_weights::to_bytes(&Model::random(ModelKind::Smae, false, (16, 4, 12), 5)).unwrap();
+        let with = |safety: SafetyConfig| {
+            let config = ControllerConfig { safety, ..ControllerConfig::default() };
+            ControllerCore::new(Engine::load(&bytes, EngineConfig::new(Mode::Smae)).unwrap(), config)
+        };
+        let (mut governed, mut free) = (with(SafetyConfig::default()), with(SafetyConfig::off()));
+        // Everything 0.25 m from the laser: inside the margin ahead of the front.
+        let wall = |stamp_ns, seq| {
+            let mut s = scan(stamp_ns, seq);
+            s.ranges_m.fill(0.25);
+            s
+        };
+        let mut limited = 0;
+        for k in 0..10u64 {
+            let s = wall(T + k * 100 * MS, k + 1);
+            let (g, f) = (governed.tick(T + k * 100 * MS, Some(&s)), free.tick(T + k * 100 * MS, Some(&s)));
+            assert_eq!(g.command.angular_rps, f.command.angular_rps);
+            if f.command.linear_mps > 0.0 {
+                assert_eq!(g.command.linear_mps, 0.0, "tick {k}");
+                assert!(g.command.flags & cmd_flags::SAFETY_LIMITED != 0);
+                limited += 1;
+            }
+            assert!(f.command.flags & cmd_flags::SAFETY_LIMITED == 0);
+        }
+        assert!(limited > 0, "the model never asked to move");
+        assert_eq!(governed.stats().safety_limited, limited);
+        // In the open it changes nothing.
+        let (mut governed, mut free) = (with(SafetyConfig::default()), with(SafetyConfig::off()));
+        for k in 0..10u64 {
+            let s = scan(T + k * 100 * MS, k + 1);
+            let (g, f) = (governed.tick(T + k * 100 * MS, Some(&s)).command, free.tick(T + k * 100 * MS, Some(&s)).command);
+            assert_eq!((g.linear_mps, g.angular_rps, g.flags), (f.linear_mps, f.angular_rps, f.flags), "tick {k}");
+        }
     }
 
     #[test]

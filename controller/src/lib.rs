@@ -3,7 +3,8 @@
 //! The controller that drives the robot: on every frame, about 100 ms apart and timed by the
 //! scans themselves ([`schedule`]), it runs the trained autoencoder ([`mmae_engine`]) on the last
 //! five laser scans and publishes the velocity command, and when scans go missing it degrades
-//! or stops ([`policy`]).
+//! or stops ([`policy`]); a safety governor lowers the speed so that the robot could stop before
+//! anything in its path ([`safety`]).
 //!
 //! - [`core::ControllerCore`]: one tick's decision, no I/O, driven by a time given to it, so
 //!   the deterministic tests replay exact scan arrival patterns on a simulated [`clock`];
@@ -21,4 +22,5 @@ pub mod config;
 pub mod core;
 pub mod daemon;
 pub mod policy;
+pub mod safety;
 pub mod schedule;

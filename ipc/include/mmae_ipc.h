@@ -123,6 +123,7 @@ extern "C" {
 #define MMAE_CMD_FLAG_LOW_CONFIDENCE (1u << 2)
 #define MMAE_CMD_FLAG_CLAMPED (1u << 3)
 #define MMAE_CMD_FLAG_STOP (1u << 4)
+#define MMAE_CMD_FLAG_SAFETY_LIMITED (1u << 5)
 
 #define MMAE_ODOM_FLAG_STALL_LEFT (1u << 0)
 #define MMAE_ODOM_FLAG_STALL_RIGHT (1u << 1)

@@ -60,6 +60,9 @@ flag_set! {
         CLAMPED = 3;
         /// A deliberate stop (shutdown, operator request); the receiver must stop the motors.
         STOP = 4;
+        /// The controller's safety governor lowered the linear velocity so that the robot could
+        /// stop before the nearest laser return in its path.
+        SAFETY_LIMITED = 5;
     }
 }
 

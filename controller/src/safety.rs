@@ -1,0 +1,347 @@
+//! The safety governor: a small reactive layer after the network that lowers the linear velocity
+//! so that the robot could still stop before the nearest laser return in its path.
+//!
+//! Each laser return is a point in the robot's frame (origin midway between the wheels, x
+//! forward, y left; the laser `laser_ahead_m` ahead of the axle). A command (v, w) is **clear**
+//! when, driving the arc it commands for the distance the robot needs to stop
+//!
+//! ```text
+//! d_stop(v) = v * reaction_s + v^2 / (2 * deceleration_mps2)
+//! ```
+//!
+//! (the command holds for the reaction time, then the robot brakes at the deceleration), no
+//! return enters the footprint grown by `margin_m` at the front and `side_margin_m` at the
+//! sides and rear. A command that is not clear gets the fastest linear velocity in
+//! [0, v) that is, found by bisection with the turn kept as commanded (so the robot can still
+//! turn away from what is ahead); the command is then flagged `SAFETY_LIMITED`.
+//!
+//! The governor never adds speed or turn and never changes the angular velocity. It does not
+//! govern reversing (the laser sees nothing behind the robot) nor turning on the spot (the tail
+//! swings where the laser cannot see), and a beam with no return or no measurement is no
+//! point. The deceleration default is the P3-DX firmware's default translational deceleration
+//! (ARCOS `TransDecel`, 300 mm/s²): the motor bridge passes a slower command through at once
+//! (see its `limits` section), so the firmware's deceleration is what stops the robot.
+
+use mmae_ipc::{Beam, LaserScan};
+use serde::{Deserialize, Serialize};
+
+/// The governor's parameters (`[safety]` in the controller's configuration).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// Whether the governor limits commands.
+    pub enabled: bool,
+    /// The deceleration the robot brakes at, m/s² (the P3-DX firmware's default, 0.3).
+    pub deceleration_mps2: f32,
+    /// How long a command holds before braking starts, seconds: a frame period (the next
+    /// command) plus the bridge's and the firmware's latency.
+    pub reaction_s: f32,
+    /// Room kept between the front of the robot and a return when it has stopped, metres.
+    pub margin_m: f32,
+    /// Room kept at the sides and rear of the robot along its path, metres.
+    pub side_margin_m: f32,
+    /// From the axle to the front of the robot, metres (ARIA's `RobotLengthFront` for the P3-DX).
+    pub length_front_m: f32,
+    /// From the axle to the rear of the robot, metres (`RobotLengthRear`).
+    pub length_rear_m: f32,
+    /// Width of the robot, metres (`RobotWidth`).
+    pub width_m: f32,
+    /// How far the laser sits ahead of the axle, metres (`LaserX`).
+    pub laser_ahead_m: f32,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            deceleration_mps2: 0.3,
+            reaction_s: 0.15,
+            margin_m: 0.1,
+            side_margin_m: 0.05,
+            length_front_m: 0.210,
+            length_rear_m: 0.301,
+            width_m: 0.425,
+            laser_ahead_m: 0.018,
+        }
+    }
+}
+
+impl SafetyConfig {
+    /// The defaults with the governor off, as the paper's experiments ran.
+    pub fn off() -> Self {
+        Self { enabled: false, ..Self::default() }
+    }
+
+    /// Checks every value's range; the error is the key and what it must be.
+    pub fn validate(&self) -> Result<(), (&'static str, f32, &'static str)> {
+        let positive = [
+            ("safety.deceleration_mps2", self.deceleration_mps2),
+            ("safety.length_front_m", self.length_front_m),
+            ("safety.width_m", self.width_m),
+        ];
+        for (key, value) in positive {
+            if !(value > 0.0 && value <= 100.0) {
+                return Err((key, value, "must be above 0 and at most 100"));
+            }
+        }
+        let non_negative = [
+            ("safety.reaction_s", self.reaction_s),
+            ("safety.margin_m", self.margin_m),
+            ("safety.side_margin_m", self.side_margin_m),
+            ("safety.length_rear_m", self.length_rear_m),
+        ];
+        for (key, value) in non_negative {
+            if !(value >= 0.0 && value <= 100.0) {
+                return Err((key, value, "must be in [0, 100]"));
+            }
+        }
+        if !(self.laser_ahead_m.abs() <= self.length_front_m.max(self.length_rear_m)) {
+            return Err(("safety.laser_ahead_m", self.laser_ahead_m, "must lie within the footprint"));
+        }
+        Ok(())
+    }
+
+    /// The distance the robot needs to stop from `linear_mps`, metres.
+    pub fn stopping_distance_m(&self, linear_mps: f32) -> f32 {
+        linear_mps * self.reaction_s + linear_mps * linear_mps / (2.0 * self.deceleration_mps2)
+    }
+}
+
+/// What the governor made of a command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limited {
+    /// The linear velocity to send, m/s (at most the commanded one).
+    pub linear_mps: f32,
+    /// Whether it is below the commanded one.
+    pub limited: bool,
+}
+
+/// Largest step along the path between two footprint checks, metres.
+const STEP_M: f32 = 0.02;
+/// Largest turn between two footprint checks, radians (2°: a corner 0.37 m from the axle moves
+/// 13 mm).
+const STEP_RAD: f32 = 0.035;
+/// Bisection steps for the fastest clear velocity (a 4096th of the commanded one).
+const BISECTIONS: usize = 12;
+
+/// The governor with the returns of the newest scan, in fixed buffers.
+#[derive(Debug, Clone)]
+pub struct SafetyGovernor {
+    config: SafetyConfig,
+    /// Returns in the robot's frame; the first `count` are valid.
+    points: [[f32; 2]; LaserScan::BEAMS],
+    count: usize,
+}
+
+impl SafetyGovernor {
+    /// A governor that has seen no scan (nothing to stop for).
+    pub fn new(config: SafetyConfig) -> Self {
+        Self { config, points: [[0.0; 2]; LaserScan::BEAMS], count: 0 }
+    }
+
+    /// Its configuration.
+    pub fn config(&self) -> &SafetyConfig {
+        &self.config
+    }
+
+    /// Takes the returns of a scan (a measured range is a point; no return or no measurement
+    /// is none). The scan must have [`LaserScan::BEAMS`] beams.
+    pub fn observe(&mut self, scan: &LaserScan) {
+        self.count = 0;
+        for (i, &r) in scan.ranges_m.iter().enumerate() {
+            if let Beam::Range(r) = scan.classify(r) {
+                let a = scan.angle_min_rad + i as f32 * scan.angle_increment_rad;
+                self.points[self.count] = [self.config.laser_ahead_m + r * a.cos(), r * a.sin()];
+                self.count += 1;
+            }
+        }
+    }
+
+    /// Takes returns given directly in the robot's frame (at most [`LaserScan::BEAMS`]).
+    pub fn observe_points(&mut self, points: &[[f32; 2]]) {
+        self.count = points.len().min(LaserScan::BEAMS);
+        self.points[..self.count].copy_from_slice(&points[..self.count]);
+    }
+
+    /// The command with its linear velocity limited, if the governor is on.
+    pub fn limit(&self, linear_mps: f32, angular_rps: f32) -> Limited {
+        let unchanged = Limited { linear_mps, limited: false };
+        if !self.config.enabled || !(linear_mps > 0.0) || self.clear(linear_mps, angular_rps) {
+            return unchanged;
+        }
+        let (mut clear, mut blocked) = (0.0f32, linear_mps);
+        for _ in 0..BISECTIONS {
+            let mid = 0.5 * (clear + blocked);
+            if self.clear(mid, angular_rps) {
+                clear = mid;
+            } else {
+                blocked = mid;
+            }
+        }
+        Limited { linear_mps: clear, limited: true }
+    }
+
+    /// Whether driving (v, w) until stopped keeps every return out of the grown footprint.
+    pub fn clear(&self, linear_mps: f32, angular_rps: f32) -> bool {
+        let c = &self.config;
+        let stop = c.stopping_distance_m(linear_mps);
+        let front = c.length_front_m + c.margin_m;
+        let rear = c.length_rear_m + c.side_margin_m;
+        let half = 0.5 * c.width_m + c.side_margin_m;
+        // No point farther from the axle than this can meet the footprint on the way.
+        let reach = stop + (front.max(rear).powi(2) + half * half).sqrt();
+        let curvature = if linear_mps > 0.0 { angular_rps / linear_mps } else { 0.0 };
+        let step = if curvature.abs() > 0.0 { STEP_M.min(STEP_RAD / curvature.abs()) } else { STEP_M };
+        let steps = (stop / step).ceil() as usize;
+        let points = &self.points[..self.count];
+        (0..=steps).all(|k| {
+            let s = (k as f32 * step).min(stop);
+            let (x, y, heading) = along_arc(s, curvature);
+            let (sin, cos) = heading.sin_cos();
+            points.iter().all(|&[px, py]| {
+                let (dx, dy) = (px - x, py - y);
+                if dx * dx + dy * dy > reach * reach {
+                    return true;
+                }
+                // The point in the frame of the robot at this pose.
+                let (lx, ly) = (cos * dx + sin * dy, -sin * dx + cos * dy);
+                !(lx <= front && lx >= -rear && ly.abs() <= half)
+            })
+        })
+    }
+}
+
+/// The pose after `s` metres along an arc of `curvature` (1/m, left positive) from the origin,
+/// heading along x.
+fn along_arc(s: f32, curvature: f32) -> (f32, f32, f32) {
+    let heading = s * curvature;
+    if curvature.abs() < 1e-6 {
+        (s, 0.0, heading)
+    } else {
+        (heading.sin() / curvature, (1.0 - heading.cos()) / curvature, heading)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Returns of a wall across the path `distance` metres ahead of the axle, and of two side
+    /// walls `half_width` either side of the centre line, as the laser would see them.
+    fn corridor(wall_ahead: Option<f32>, half_width: f32, laser_ahead: f32) -> LaserScan {
+        let mut scan = LaserScan::new_lms200(0, 0);
+        for i in 0..LaserScan::BEAMS {
+            let a = scan.angle_min_rad + i as f32 * scan.angle_increment_rad;
+            let (sin, cos) = a.sin_cos();
+            let mut r = f32::INFINITY;
+            if let Some(d) = wall_ahead.filter(|_| cos > 1e-6) {
+                r = r.min((d - laser_ahead) / cos);
+            }
+            if sin.abs() > 1e-6 {
+                r = r.min(half_width / sin.abs());
+            }
+            scan.ranges_m[i] = if r <= 8.0 { r } else { f32::INFINITY };
+        }
+        scan
+    }
+
+    /// Drives straight at a wall from rest `start_gap` metres before it, the network asking for
+    /// `speed` every 0.1 s; the robot takes a command `reaction_s` after it and brakes at the
+    /// deceleration. Returns the closest the front came to the wall, and the speed when the
+    /// run ended.
+    fn drive_at_wall(speed: f32, start_gap: f32) -> (f32, f32) {
+        let config = SafetyConfig::default();
+        let mut governor = SafetyGovernor::new(config);
+        let wall = config.length_front_m + start_gap;
+        let (mut x, mut v) = (0.0f32, 0.0f32);
+        let mut target = 0.0;
+        let dt = 0.001;
+        let mut closest = f32::INFINITY;
+        // Commands on their way to the wheels: (when they take effect, linear velocity).
+        let mut pending = std::collections::VecDeque::new();
+        for tick in 0..120_000 {
+            let t = tick as f32 * dt;
+            if tick % 100 == 0 {
+                governor.observe(&corridor(Some(wall - x), 5.0, config.laser_ahead_m));
+                pending.push_back((t + config.reaction_s, governor.limit(speed, 0.0).linear_mps));
+            }
+            while let Some(&(_, command)) = pending.front().filter(|&&(at, _)| t >= at) {
+                target = command;
+                pending.pop_front();
+            }
+            // Speeding up is instant (worst case); slowing is at the deceleration.
+            v = if target >= v { target } else { (v - config.deceleration_mps2 * dt).max(target) };
+            x += v * dt;
+            closest = closest.min(wall - x - config.length_front_m);
+        }
+        (closest, v)
+    }
+
+    #[test]
+    fn a_wall_ahead_stops_the_robot_short_of_it_at_every_speed() {
+        for speed in [0.05, 0.1, 0.2, 0.3, 0.4, 0.45, 0.6] {
+            for gap in [0.3f32, 0.6, 1.0, 2.0, 4.0] {
+                let (closest, end_speed) = drive_at_wall(speed, gap);
+                assert!(closest > 0.0, "speed {speed}, gap {gap}: the front reached the wall ({closest} m)");
+                assert!(end_speed < 1e-3, "speed {speed}, gap {gap}: still moving at {end_speed}");
+                // It stops at about the margin, not long before.
+                let margin = SafetyConfig::default().margin_m;
+                assert!(closest < margin + 0.03, "speed {speed}, gap {gap}: stopped {closest} m short");
+            }
+        }
+    }
+
+    #[test]
+    fn an_open_corridor_is_never_slowed() {
+        let config = SafetyConfig::default();
+        let mut governor = SafetyGovernor::new(config);
+        for half_width in [0.7f32, 1.0, 1.5] {
+            governor.observe(&corridor(None, half_width, config.laser_ahead_m));
+            for speed in [0.05f32, 0.1, 0.2, 0.3, 0.45] {
+                for turn in [-0.3f32, -0.1, 0.0, 0.1, 0.3] {
+                    let l = governor.limit(speed, turn);
+                    assert_eq!(l, Limited { linear_mps: speed, limited: false }, "{half_width} {speed} {turn}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_limited_command_is_the_fastest_clear_one_and_keeps_its_turn() {
+        let config = SafetyConfig::default();
+        let mut governor = SafetyGovernor::new(config);
+        governor.observe(&corridor(Some(config.length_front_m + 0.4), 5.0, config.laser_ahead_m));
+        let l = governor.limit(0.45, 0.2);
+        assert!(l.limited && l.linear_mps > 0.0 && l.linear_mps < 0.45, "{l:?}");
+        assert!(governor.clear(l.linear_mps, 0.2));
+        assert!(!governor.clear(l.linear_mps + 0.45 / 1024.0, 0.2));
+        // Off: nothing changes; reversing and turning on the spot are not governed.
+        assert!(!SafetyGovernor { config: SafetyConfig::off(), ..governor.clone() }.limit(0.45, 0.0).limited);
+        assert!(!governor.limit(-0.2, 0.0).limited);
+        assert!(!governor.limit(0.0, 1.0).limited);
+    }
+
+    #[test]
+    fn a_return_beside_the_path_of_a_turn_slows_it_and_the_same_return_is_clear_going_straight() {
+        let mut governor = SafetyGovernor::new(SafetyConfig::default());
+        // A post 0.45 m ahead and 0.4 m to the left: clear of the straight path, in the way of
+        // a turn to the left.
+        governor.observe_points(&[[0.45, 0.4]]);
+        assert!(governor.clear(0.45, 0.0));
+        assert!(!governor.clear(0.45, 1.0));
+        assert!(governor.limit(0.45, 1.0).limited);
+    }
+
+    #[test]
+    fn out_of_range_values_are_refused_by_key() {
+        for (text, key) in [
+            (SafetyConfig { deceleration_mps2: 0.0, ..Default::default() }, "safety.deceleration_mps2"),
+            (SafetyConfig { margin_m: f32::NAN, ..Default::default() }, "safety.margin_m"),
+            (SafetyConfig { reaction_s: -1.0, ..Default::default() }, "safety.reaction_s"),
+            (SafetyConfig { laser_ahead_m: 2.0, ..Default::default() }, "safety.laser_ahead_m"),
+        ] {
+            assert_eq!(text.validate().unwrap_err().0, key);
+        }
+        SafetyConfig::default().validate().unwrap();
+    }
+}
