@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 use iceoryx2::prelude::*;
 use mmae_driver_bridge::laser_driver::{Outputs, Replay};
 use mmae_ipc::{Clock, LaserScan, LifecycleState, NodeStatus, Services, SimClock, open_scan, scan_flags};
-use mmae_sim::dataset::{DatasetWriter, Frame, Header, SensorInfo};
+use mmae_dataset::{DatasetWriter, Frame, Header, SensorInfo};
 
 const MS: u64 = 1_000_000;
 

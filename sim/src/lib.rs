@@ -31,7 +31,7 @@ pub mod ariamap;
 pub mod body;
 pub mod building;
 pub mod canvas;
-pub mod dataset;
+pub use mmae_dataset as dataset;
 pub mod demonstrator;
 pub mod generate;
 pub mod geometry;
@@ -58,3 +58,6 @@ pub use laser::{BEAMS, Laser, LaserConfig};
 pub use robot::{Robot, RobotConfig};
 pub use trial::Policy;
 pub use world::World;
+
+// A data set frame holds one scan of this laser.
+const _: () = assert!(laser::BEAMS == dataset::BEAMS);

@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use mmae_ipc::{Clock, LaserScan, NodeStatus, node_names, scan_flags, status_flags};
-use mmae_sim::dataset::{DatasetReadError, DatasetReader, Header, SensorInfo};
+use mmae_dataset::{DatasetReadError, DatasetReader, Header, SensorInfo};
 
 use super::outputs::Outputs;
 use super::status::{Counters, Phase};

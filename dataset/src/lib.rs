@@ -1,3 +1,5 @@
+//! # mmae-dataset
+//!
 //! Demonstration data sets: laser scans and the velocity commands given at the same instant,
 //! recorded at 10 Hz, in a streaming file format with the extension `.mmds`.
 //!
@@ -76,13 +78,19 @@
 //!
 //! Beam `i` points at `angle_min_rad + i * angle_increment_rad` in the robot frame
 //! (counter-clockwise positive, 0 straight ahead).
+//!
+//! This crate depends only on serde, postcard, CRC-32 and thiserror, so the laser driver's
+//! replay reads data sets without linking the simulator; `mmae_sim::dataset` re-exports it.
+#![deny(missing_docs)]
 
-use crate::laser::BEAMS;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::fs::File;
 use std::io::{self, BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
+
+/// Beams in every frame: the LMS200's 181 over 180 degrees, the simulator's laser too.
+pub const BEAMS: usize = 181;
 
 /// The 8 bytes every `.mmds` file starts with.
 pub const MAGIC: [u8; 8] = *b"MMAEDS\r\n";
