@@ -7,7 +7,7 @@
 //! its arrival time at a subscriber. The core ticks every 100 ms on the simulated clock, each
 //! tick with the newest scan that had arrived since the previous one, as the daemon does.
 //!
-//! The golden files pin the commands of the paper-recipe SMAE (`weights/smae.mmae`), not the
+//! The golden files pin the commands of the paper-recipe SMAE (`weights/paper-recipe/smae.mmae`), not the
 //! shipped one: any fixed model serves to detect a change of the core or the engine, and this
 //! one keeps the goldens from changing when the shipped models are retrained. Beside that change
 //! detector, `..._what_the_rules_say` and `..._the_training_means` check ticks whose commands
@@ -87,7 +87,7 @@ fn record_stream() -> Vec<u8> {
 /// The commands of the controller core running the paper-recipe SMAE over the stream, one line
 /// per tick.
 fn replay(stream: &[(u64, LaserScan)], kernel: KernelChoice) -> String {
-    let weights = workspace_root().join("weights/smae.mmae");
+    let weights = workspace_root().join("weights/paper-recipe/smae.mmae");
     replay_with(stream, Engine::load_path(&weights, EngineConfig::new(Mode::Smae).with_kernel(kernel)).unwrap())
 }
 

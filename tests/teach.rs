@@ -64,7 +64,7 @@ fn teleop_record_live_then_fine_tune_the_shipped_smae() {
     // Fine-tune the shipped model a little on the robot's data.
     let config = dir.join("finetune.toml");
     std::fs::write(&config, "[finetune]\nmax_epochs = 1\n").unwrap();
-    let shipped = workspace_root().join("weights/reactive/smae.mmae");
+    let shipped = workspace_root().join("weights/shipped/smae.mmae");
     let trained = dir.join("trained");
     let out = Command::new(binary("mmae"))
         .arg("train")

@@ -149,7 +149,7 @@ fn train_inspect_and_eval_offline_a_tiny_model() {
 fn calibrate_prints_a_confidence_threshold_for_the_shipped_smae() {
     let dir = tempfile::tempdir().unwrap();
     ok(&["record", "--world", "short", "--duration", "30", "--seed", "4", "--out", "s.mmds"], dir.path());
-    let weights = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/reactive/smae.mmae");
+    let weights = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/shipped/smae.mmae");
     let text = ok(&["calibrate", "--weights", weights, "--data", "s.mmds", "--validation-fraction", "1"], dir.path());
     let line = text.lines().find(|l| l.starts_with("confidence_threshold = ")).expect(&text);
     let t: f32 = line["confidence_threshold = ".len()..].parse().unwrap();

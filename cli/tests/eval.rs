@@ -202,7 +202,7 @@ fn eval_paper_levers_compare_each_lever_with_the_papers_recipe() {
     let worlds = yaml.parent().unwrap().to_str().unwrap().to_string();
     // One lever model present (any SMAE serves), the other absent.
     std::fs::create_dir(dir.path().join("levers")).unwrap();
-    let paper_smae = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/smae.mmae");
+    let paper_smae = Path::new(env!("CARGO_MANIFEST_DIR")).join("../weights/paper-recipe/smae.mmae");
     std::fs::copy(&paper_smae, dir.path().join("levers/smae-general.mmae")).unwrap();
     let args = [
         "eval",

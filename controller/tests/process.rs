@@ -11,7 +11,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// The shipped SMAE.
-const WEIGHTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/reactive/smae.mmae");
+const WEIGHTS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/shipped/smae.mmae");
 
 #[test]
 fn controller_process_drives_on_recorded_scans_and_stops_when_they_end() {

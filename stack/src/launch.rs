@@ -66,7 +66,7 @@ pub struct StackOptions {
 }
 
 impl Default for StackOptions {
-    /// The short corridor, the shipped SMAE (`weights/reactive/smae.mmae`, relative to the
+    /// The short corridor, the shipped SMAE (`weights/shipped/smae.mmae`, relative to the
     /// working folder), the LMS200 at 38400 baud on the next sweep, status every 0.1 s.
     fn default() -> Self {
         Self {
@@ -74,7 +74,7 @@ impl Default for StackOptions {
             start: None,
             noise: 0.0,
             mode: "smae".into(),
-            weights: "weights/reactive/smae.mmae".into(),
+            weights: "weights/shipped/smae.mmae".into(),
             controller: true,
             lms_baud: 38400,
             lms_output: "next-sweep".into(),

@@ -252,7 +252,7 @@ impl Default for StackOptions {
         Self {
             world: "short".into(),
             mode: "smae",
-            weights: workspace_root().join("weights/reactive/smae.mmae"),
+            weights: workspace_root().join("weights/shipped/smae.mmae"),
             status_period_s: 0.1,
             controller: true,
             lms_baud: 38400,

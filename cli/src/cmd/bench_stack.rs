@@ -33,7 +33,7 @@ pub struct BenchStackArgs {
     #[arg(long, default_value_t = 60.0)]
     seconds: f64,
     /// Weights of the controller (SMAE).
-    #[arg(long, default_value = "weights/reactive/smae.mmae")]
+    #[arg(long, default_value = "weights/shipped/smae.mmae")]
     weights: PathBuf,
     /// The LMS200's line rate.
     #[arg(long, value_enum, default_value = "38400")]

@@ -76,8 +76,8 @@ pub struct Args {
     /// How to run the model.
     #[arg(long, value_enum, default_value = "smae")]
     mode: ModeArg,
-    /// Weights file [default: the shipped weights/reactive/smae.mmae for smae,
-    /// weights/reactive/mmae.mmae for zci and pgci].
+    /// Weights file [default: the shipped weights/shipped/smae.mmae for smae,
+    /// weights/shipped/mmae.mmae for zci and pgci].
     #[arg(long)]
     weights: Option<PathBuf>,
     /// Seconds of driving (from the first command that moves the robot).
@@ -114,8 +114,8 @@ pub fn run(args: Args) -> Result<()> {
         bail!("--duration must be a positive number of seconds, got {}", args.duration);
     }
     let weights = args.weights.clone().unwrap_or_else(|| match args.mode {
-        ModeArg::Smae => "weights/reactive/smae.mmae".into(),
-        ModeArg::Zci | ModeArg::Pgci => "weights/reactive/mmae.mmae".into(),
+        ModeArg::Smae => "weights/shipped/smae.mmae".into(),
+        ModeArg::Zci | ModeArg::Pgci => "weights/shipped/mmae.mmae".into(),
     });
     if !weights.exists() {
         bail!("the weights {} do not exist (run from the repository root, or give --weights)", weights.display());

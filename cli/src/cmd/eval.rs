@@ -64,11 +64,11 @@ enum Sub {
 /// How the model is run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum ModeArg {
-    /// MMAE, command input all zero (default weights: weights/reactive/mmae.mmae).
+    /// MMAE, command input all zero (default weights: weights/shipped/mmae.mmae).
     Zci,
-    /// MMAE, the four previously generated commands fed back (default weights: weights/reactive/mmae.mmae).
+    /// MMAE, the four previously generated commands fed back (default weights: weights/shipped/mmae.mmae).
     Pgci,
-    /// The sensor-only autoencoder (default weights: weights/reactive/smae.mmae).
+    /// The sensor-only autoencoder (default weights: weights/shipped/smae.mmae).
     Smae,
 }
 
@@ -118,8 +118,8 @@ struct SingleArgs {
     /// How the model is run.
     #[arg(long, value_enum, default_value = "smae")]
     mode: ModeArg,
-    /// Weights file [default: the shipped weights/reactive/smae.mmae for smae,
-    /// weights/reactive/mmae.mmae for zci and pgci].
+    /// Weights file [default: the shipped weights/shipped/smae.mmae for smae,
+    /// weights/shipped/mmae.mmae for zci and pgci].
     #[arg(long)]
     weights: Option<PathBuf>,
     /// Laser range noise, standard deviation in metres.
@@ -349,8 +349,8 @@ fn check_trial_numbers(noise: f64, cap: f64) -> Result<()> {
 /// The weights a mode runs by default.
 fn default_weights(mode: Mode) -> &'static str {
     match mode {
-        Mode::Zci | Mode::Pgci => "weights/reactive/mmae.mmae",
-        Mode::Smae => "weights/reactive/smae.mmae",
+        Mode::Zci | Mode::Pgci => "weights/shipped/mmae.mmae",
+        Mode::Smae => "weights/shipped/smae.mmae",
     }
 }
 

@@ -1,11 +1,13 @@
 //! Step latency of the engine at the paper's sizes (905 -> 1358 -> 2082, C1 = 30), per mode,
-//! precision and kernel, plus the confidence measure; and the streaming read of the same
-//! weight bytes the step reads, the bound the step is compared with.
+//! precision and kernel, plus the confidence measure; the streaming read of the same weight
+//! bytes the step reads, the bound the step is compared with; and the batched engine's step
+//! of 1, 8, 32 and 64 robots (group `batch`, throughput in robot-steps: time per iteration
+//! divided by the batch size is the time per robot-step, to compare with `step`).
 
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
-use mmae_engine::{Confidence, Engine, EngineConfig, KernelChoice, Mode, Precision};
+use mmae_engine::{BatchEngine, Confidence, Engine, EngineConfig, KernelChoice, Mode, Output, Precision};
 use mmae_weights::{Model, ModelKind};
 
 const PAPER: (u32, u32, u32) = (1358, 30, 2082);
@@ -87,10 +89,45 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
+/// The batched engine: every robot gets its own scan (robots see different corridors) and
+/// the whole list is stepped with one pass over the weights.
+fn bench_batch(c: &mut Criterion) {
+    let mmae = Model::random(ModelKind::Mmae, false, PAPER, 1);
+    let smae = Model::random(ModelKind::Smae, false, PAPER, 2);
+    let scans = scans();
+    let mut group = c.benchmark_group("batch");
+    group.warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(3)).sample_size(20);
+    for mode in Mode::ALL {
+        let model = if mode == Mode::Smae { &smae } else { &mmae };
+        for precision in [Precision::F32, Precision::F16] {
+            for robots in [1usize, 8, 32, 64] {
+                let config = EngineConfig::new(mode).with_precision(precision);
+                let mut engine = BatchEngine::from_model(model, config, robots).unwrap();
+                let list: Vec<usize> = (0..robots).collect();
+                let mut out = vec![Output::default(); robots];
+                group.throughput(Throughput::Elements(robots as u64));
+                let name = format!("{}/{}/{}/{robots}", mode.name(), precision.name(), engine.kernel().name());
+                let mut k = 0;
+                group.bench_function(BenchmarkId::from_parameter(&name), |b| {
+                    b.iter(|| {
+                        k += 1;
+                        for r in 0..robots {
+                            engine.push_scan(r, &scans[(k + r) % scans.len()]).unwrap();
+                        }
+                        engine.step(&list, &mut out);
+                        out[0]
+                    })
+                });
+            }
+        }
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     // Plots need a registered font; the numbers are what matter here.
     config = Criterion::default().without_plots();
-    targets = bench
+    targets = bench, bench_batch
 }
 criterion_main!(benches);

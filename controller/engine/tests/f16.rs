@@ -1,6 +1,6 @@
 //! Half-precision weights: the de-normalised commands stay within 1e-3 of the f32 engine's on
 //! 1000 windows of a paper-sized model in every mode and of the shipped trained models
-//! (`weights/reactive/`), and the two kernels agree on f16.
+//! (`weights/shipped/`), and the two kernels agree on f16.
 
 mod common;
 

@@ -60,11 +60,11 @@ pub struct Args {
     #[arg(long)]
     worlds: Option<PathBuf>,
     /// Folder of the models under test: mmae.mmae, smae.mmae and smae-frame-dropout.mmae
-    /// [default: weights/reactive, the shipped models, from here or from the workspace].
+    /// [default: weights/shipped, the shipped models, from here or from the workspace].
     #[arg(long)]
     weights_dir: Option<PathBuf>,
     /// Folder of the paper's recipe, the levers' baseline: mmae.mmae, smae.mmae and
-    /// smae-frame-dropout.mmae [default: weights].
+    /// smae-frame-dropout.mmae [default: weights/paper-recipe].
     #[arg(long)]
     baseline_dir: Option<PathBuf>,
     /// Folder of the lever models smae-general.mmae, smae-reactive.mmae and smae-dynamics.mmae,
@@ -233,7 +233,7 @@ pub fn run(args: Args) -> Result<()> {
     }
     let weights_dir = match &args.weights_dir {
         Some(d) => d.clone(),
-        None => find(Path::new("weights/reactive"), "--weights-dir DIR")?,
+        None => find(Path::new("weights/shipped"), "--weights-dir DIR")?,
     };
     let models = Models::load(&weights_dir)?;
     let wants = |s: Section| args.sections.contains(&s);
@@ -260,7 +260,7 @@ pub fn run(args: Args) -> Result<()> {
     if wants(Section::Levers) {
         let baseline = match &args.baseline_dir {
             Some(d) => d.clone(),
-            None => find(Path::new("weights"), "--baseline-dir DIR")?,
+            None => find(Path::new("weights/paper-recipe"), "--baseline-dir DIR")?,
         };
         let levers_dir = match &args.levers_dir {
             Some(d) => d.clone(),

@@ -10,18 +10,25 @@
 //! - `gemm_t`: per output column, the bias, then one FMA per row in row order.
 //!
 //! The two halves of a chunk are independent chains, so `gemm` runs them in two passes over a
-//! tile; that halves the accumulators a tile needs and lets a tile of 3 rows by 3 windows
-//! stay in the 16 registers.
+//! tile, which halves the accumulators a tile needs; and a chain may stop after any chunk and
+//! go on later from where it stopped, so `gemm` runs the columns in passes of `DEPTH` chunks
+//! whose weights stay in L1 while all windows pass, carrying the chains in between.
 
 use core::arch::x86_64::*;
 
 use super::LANES;
 use super::avx2::{Weight, hsum4};
 
-/// Rows of a `gemm` tile: their weights stay in L1 while every window passes.
-const ROWS: usize = 3;
-/// Windows of a `gemm` tile.
-const WINDOWS: usize = 3;
+/// Rows of a `gemm` tile.
+const ROWS: usize = 6;
+/// Windows of a `gemm` tile: 6 x 2 accumulators, 2 inputs and a weight fill 15 of the 16
+/// registers, and each weight load serves two FMAs, each input load six.
+const WINDOWS: usize = 2;
+/// Windows whose partial sums a row tile keeps (on the stack, 24 KiB).
+const GROUP: usize = 64;
+/// Chunks of columns per pass: a row tile's weights for one pass (6 rows x 32 chunks, 12 KiB
+/// in f32) stay in L1 while every window of the group passes.
+const DEPTH: usize = 32;
 /// Windows of a `gemm_t` tile (one 16-column chunk each).
 const WINDOWS_T: usize = 4;
 
@@ -33,7 +40,6 @@ const WINDOWS_T: usize = 4;
 /// The CPU must have AVX2, FMA and F16C; `stride` a multiple of [`LANES`]; `w` holds
 /// `rows × stride` values; `x` reaches `(n - 1) * xs + stride`, `bias` `(n - 1) * bs + rows`
 /// and `y` `(n - 1) * ys + rows` elements; `y` does not overlap `x` or `bias`.
-#[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2,fma,f16c")]
 pub(super) unsafe fn gemm<T: Weight>(
     w: *const T,
@@ -44,78 +50,117 @@ pub(super) unsafe fn gemm<T: Weight>(
     (bias, bs): (*const f32, usize),
     (y, ys): (*mut f32, usize),
 ) {
-    let mut r = 0;
-    while r < rows {
-        let rr = (rows - r).min(ROWS);
-        let mut k = 0;
-        while k < n {
-            let kk = (n - k).min(WINDOWS);
-            // SAFETY: rows `r..r + rr` and windows `k..k + kk` are inside the shapes the
-            // caller guarantees.
-            unsafe {
-                let (w, x, b, y) = (w.add(r * stride), x.add(k * xs), bias.add(k * bs + r), y.add(k * ys + r));
-                let t = (w, stride, (x, xs), (b, bs), (y, ys));
-                match (rr, kk) {
-                    (3, 3) => tile::<T, 3, 3>(t),
-                    (3, 2) => tile::<T, 3, 2>(t),
-                    (3, _) => tile::<T, 3, 1>(t),
-                    (2, 3) => tile::<T, 2, 3>(t),
-                    (2, 2) => tile::<T, 2, 2>(t),
-                    (2, _) => tile::<T, 2, 1>(t),
-                    (_, 3) => tile::<T, 1, 3>(t),
-                    (_, 2) => tile::<T, 1, 2>(t),
-                    _ => tile::<T, 1, 1>(t),
+    let chunks = stride / LANES;
+    let zero = _mm256_setzero_ps();
+    // The two FMA chains (low and high lanes) of each (row, window) of a row tile, carried
+    // from one pass over `DEPTH` chunks to the next.
+    let mut part = [[zero; 2]; ROWS * GROUP];
+    for g in (0..n).step_by(GROUP) {
+        let ng = (n - g).min(GROUP);
+        let mut r = 0;
+        while r < rows {
+            let rr = (rows - r).min(ROWS);
+            part[..rr * ng].fill([zero; 2]);
+            for c0 in (0..chunks).step_by(DEPTH) {
+                let c1 = (c0 + DEPTH).min(chunks);
+                let mut k = 0;
+                while k < ng {
+                    let kk = (ng - k).min(WINDOWS);
+                    // SAFETY: rows `r..r + rr`, windows `g + k..g + k + kk` and chunks
+                    // `c0..c1` are inside the shapes the caller guarantees; `part` holds
+                    // `rr * ng` entries, row-major by window.
+                    unsafe {
+                        let t = Tile {
+                            w: w.add(r * stride),
+                            stride,
+                            x: x.add((g + k) * xs),
+                            xs,
+                            chunks: (c0, c1),
+                            part: part.as_mut_ptr().add(k),
+                            part_stride: ng,
+                        };
+                        macro_rules! run {
+                            ($($r:literal),*) => {
+                                match (rr, kk) {
+                                    $(($r, 2) => tile::<T, $r, 2>(t), ($r, _) => tile::<T, $r, 1>(t),)*
+                                    _ => unreachable!(),
+                                }
+                            };
+                        }
+                        run!(1, 2, 3, 4, 5, 6);
+                    }
+                    k += kk;
                 }
             }
-            k += kk;
+            // Low + high, the horizontal sum and the bias, as the single kernel ends.
+            let flat = |i: usize| {
+                let [lo, hi] = part[i];
+                _mm256_add_ps(lo, hi)
+            };
+            let total = rr * ng;
+            let mut out = [0f32; 4];
+            for q in (0..total).step_by(4) {
+                let v = |i: usize| if q + i < total { flat(q + i) } else { zero };
+                // SAFETY: `out` holds four values.
+                unsafe { _mm_storeu_ps(out.as_mut_ptr(), hsum4(v(0), v(1), v(2), v(3))) };
+                for (i, s) in out.iter().enumerate().take((total - q).min(4)) {
+                    let (row, k) = (r + (q + i) / ng, g + (q + i) % ng);
+                    // SAFETY: `row < rows` and `k < n`.
+                    unsafe { *y.add(k * ys + row) = *s + *bias.add(k * bs + row) };
+                }
+            }
+            r += rr;
         }
-        r += rr;
     }
 }
 
-/// Weights, stride, windows, biases and outputs of one tile.
-type Tile<T> = (*const T, usize, (*const f32, usize), (*const f32, usize), (*mut f32, usize));
+/// One pass of [`gemm`]: `R` rows by `K` windows over chunks `chunks.0..chunks.1`.
+#[derive(Clone, Copy)]
+struct Tile<T> {
+    /// The first row's weights.
+    w: *const T,
+    stride: usize,
+    /// The first window's input.
+    x: *const f32,
+    xs: usize,
+    chunks: (usize, usize),
+    /// The partial sums of row 0, window 0; row `i`, window `k` at `i * part_stride + k`.
+    part: *mut [__m256; 2],
+    part_stride: usize,
+}
 
-/// `R` rows by `K` windows of [`gemm`].
-///
 /// # Safety
-/// As [`gemm`], for `R` rows and `K` windows from the given pointers.
+/// As [`gemm`], for `R` rows and `K` windows from the tile's pointers.
 #[inline]
 #[target_feature(enable = "avx2,fma,f16c")]
-unsafe fn tile<T: Weight, const R: usize, const K: usize>((w, stride, (x, xs), (b, bs), (y, ys)): Tile<T>) {
-    let chunks = stride / LANES;
+unsafe fn tile<T: Weight, const R: usize, const K: usize>(t: Tile<T>) {
     let zero = _mm256_setzero_ps();
-    let mut sums = [[zero; K]; R];
-    // SAFETY: offsets stay below `stride` within rows `< R` and windows `< K`.
+    // SAFETY: offsets stay inside rows `< R`, windows `< K` and the tile's chunks.
     unsafe {
-        for half in [0, LANES / 2] {
+        for half in 0..2 {
             let mut acc = [[zero; K]; R];
-            for c in 0..chunks {
-                let o = c * LANES + half;
+            for (i, acc) in acc.iter_mut().enumerate() {
+                for (k, a) in acc.iter_mut().enumerate() {
+                    *a = (*t.part.add(i * t.part_stride + k))[half];
+                }
+            }
+            for c in t.chunks.0..t.chunks.1 {
+                let o = c * LANES + half * (LANES / 2);
                 let mut xv = [zero; K];
                 for (k, v) in xv.iter_mut().enumerate() {
-                    *v = _mm256_loadu_ps(x.add(k * xs + o));
+                    *v = _mm256_loadu_ps(t.x.add(k * t.xs + o));
                 }
                 for (i, acc) in acc.iter_mut().enumerate() {
-                    let wv = T::load8(w.add(i * stride + o));
+                    let wv = T::load8(t.w.add(i * t.stride + o));
                     for (a, xv) in acc.iter_mut().zip(xv) {
                         *a = _mm256_fmadd_ps(wv, xv, *a);
                     }
                 }
             }
-            for (s, a) in sums.as_flattened_mut().iter_mut().zip(acc.as_flattened()) {
-                // The low half's chain plus the high half's, as `_mm256_add_ps(a, b)` there.
-                *s = if half == 0 { *a } else { _mm256_add_ps(*s, *a) };
-            }
-        }
-        let flat = sums.as_flattened();
-        let mut out = [0f32; 4];
-        for g in (0..R * K).step_by(4) {
-            let v = |i: usize| if g + i < R * K { flat[g + i] } else { zero };
-            _mm_storeu_ps(out.as_mut_ptr(), hsum4(v(0), v(1), v(2), v(3)));
-            for (i, s) in out.iter().enumerate().take((R * K - g).min(4)) {
-                let (row, k) = ((g + i) / K, (g + i) % K);
-                *y.add(k * ys + row) = *s + *b.add(k * bs + row);
+            for (i, acc) in acc.iter().enumerate() {
+                for (k, a) in acc.iter().enumerate() {
+                    (*t.part.add(i * t.part_stride + k))[half] = *a;
+                }
             }
         }
     }

@@ -194,7 +194,7 @@ pub(crate) fn gemm(kernel: Kernel, m: &Matrix, n: usize, x: Batch<'_>, bias: Bat
     // Shapes are fixed at load; this holds for every call the batched engine makes.
     assert!(
         x.stride >= m.stride
-            && x.stride % LANES == 0
+            && x.stride.is_multiple_of(LANES)
             && x.data.len() >= reach(x.stride, m.stride)
             && (bias.stride == 0 || bias.stride >= m.rows)
             && bias.data.len() >= reach(bias.stride, m.rows)
@@ -261,7 +261,7 @@ pub(crate) fn gemm_t(kernel: Kernel, m: &Matrix, n: usize, x: Batch<'_>, bias: &
             && x.data.len() >= reach(x.stride, m.rows)
             && bias.len() >= m.stride
             && y.stride >= m.stride
-            && y.stride % LANES == 0
+            && y.stride.is_multiple_of(LANES)
             && y.data.len() >= reach(y.stride, m.stride),
         "gemm_t shapes"
     );
