@@ -23,7 +23,7 @@ mkdir -p "$out"
 train() { # name, config, then the --finetune-data arguments
     local name=$1 config=$2
     shift 2
-    "$mmae" train --init weights/smae.mmae "$@" --out "$out/$name" --seed 1 --config "$config"
+    "$mmae" train --init weights/paper-recipe/smae.mmae "$@" --out "$out/$name" --seed 1 --config "$config"
     cp "$out/$name/smae.mmae" "$out/$name.mmae"
 }
 

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Reproduces the shipped models in weights/reactive/: demonstrations of the reactive
+# Reproduces the shipped models in weights/shipped/: demonstrations of the reactive
 # demonstrator (every command follows from the scan) in eight generated worlds and the three
 # simple corridors (weights/record-demonstrations.sh), then fine-tuning of the paper-recipe
-# models in weights/ on them. The SMAE also sees laser noise in training
+# models in weights/paper-recipe/ on them, and compacts them (f16 matrices where the commands
+# agree with f32 within 1e-4) into OUT_DIR/*.mmae, the files to copy to weights/shipped/. The SMAE also sees laser noise in training
 # (config/finetune-reactive-smae.toml).
 #
 #   weights/train-reactive.sh [DATA_DIR] [OUT_DIR]     (defaults: data/reactive, trained/reactive)
@@ -26,7 +27,10 @@ for model in smae mmae smae-frame-dropout; do
     mmae) config=weights/config/finetune-reactive-mmae.toml ;;
     *) config=weights/config/finetune-reactive.toml ;;
     esac
-    "$mmae" train --init "weights/$model.mmae" "${sets[@]}" --out "$out/$model" --seed 1 --config "$config"
+    "$mmae" train --init "weights/paper-recipe/$model.mmae" "${sets[@]}" --out "$out/$model" --seed 1 --config "$config"
 done
 "$mmae" eval-offline --weights "$out/mmae/mmae.mmae" --weights "$out/smae/smae.mmae" \
     --weights "$out/smae-frame-dropout/smae-frame-dropout.mmae" --data "$data/short.mmds"
+for model in smae mmae smae-frame-dropout; do
+    "$mmae" weights compact "$out/$model/$model.mmae" --out "$out/$model.mmae"
+done

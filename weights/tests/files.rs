@@ -87,19 +87,34 @@ fn damaged_file_on_disk_is_refused() {
 }
 
 #[test]
-fn every_shipped_model_loads_as_the_kind_its_name_says() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    // The paper's recipe beside this crate, the shipped models in reactive/.
-    for dir in [root.to_path_buf(), root.join("reactive")] {
-        for (file, kind, frame_dropout) in [
-            ("mmae.mmae", ModelKind::Mmae, false),
-            ("smae.mmae", ModelKind::Smae, false),
-            ("smae-frame-dropout.mmae", ModelKind::Smae, true),
-        ] {
-            let path = dir.join(file);
-            let model = load_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            assert_eq!((model.kind, model.frame_dropout), (kind, frame_dropout), "{}", path.display());
-            assert_eq!(model.beams, 181);
+fn every_model_in_the_repository_loads_as_the_kind_its_name_says() {
+    use mmae_weights::shipped::{Shipped, paper_recipe_path, workspace_path};
+    for model in Shipped::ALL {
+        for path in [workspace_path(model), paper_recipe_path(model)] {
+            let loaded = load_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert_eq!((loaded.kind, loaded.frame_dropout), model.kind(), "{}", path.display());
+            assert_eq!((loaded.beams, loaded.sequence_length), (181, 5), "{}", path.display());
         }
+    }
+}
+
+#[test]
+fn the_shipped_models_are_stored_compacted_and_found_by_the_resolver() {
+    use mmae_weights::ElementType;
+    use mmae_weights::shipped::{Shipped, path, workspace_path};
+    for model in Shipped::ALL {
+        let file = workspace_path(model);
+        // The resolver finds the checkout's copy (from here, the crate's folder, or through
+        // the compile-time path); an installed copy is not looked at before it.
+        let found = path(model).unwrap();
+        assert_eq!(std::fs::canonicalize(&found).unwrap(), std::fs::canonicalize(&file).unwrap());
+        let loaded = load_path(&file).unwrap();
+        // `mmae weights compact` stored the large matrices as halves: each shipped model has
+        // its laser encoder (1358 x 905) in f16 and is smaller on disk than in f32.
+        let laser_encoder = loaded.layer(mmae_weights::LASER_ENCODER).unwrap();
+        assert_eq!(laser_encoder.element_type(), Some(ElementType::F16), "{}", file.display());
+        let f32_bytes: usize = loaded.layers.iter().map(|l| 4 * l.weights.len()).sum();
+        assert!(loaded.stored_weight_bytes() < f32_bytes, "{}", file.display());
+        assert_eq!(std::fs::metadata(&file).unwrap().len() as usize, to_bytes(&loaded).unwrap().len());
     }
 }

@@ -24,9 +24,10 @@ const AGREEMENT_WINDOWS: usize = 1000;
 
 #[derive(Debug, clap::Args)]
 pub struct BenchEngineArgs {
-    /// Weights file; used for the modes its kind fits (default: weights/mmae.mmae for zci and
-    /// pgci and weights/smae.mmae for smae if they exist, else random models at the paper's
-    /// sizes 905 -> 1358 -> 2082).
+    /// Weights file; used for the modes its kind fits (default: the shipped mmae.mmae for zci
+    /// and pgci and smae.mmae for smae, from weights/shipped/ here, the checkout's or
+    /// /usr/local/share/mmae/weights/, if found, else random models at the paper's sizes
+    /// 905 -> 1358 -> 2082).
     #[arg(long)]
     pub weights: Option<PathBuf>,
     /// Number format of the weight matrices, f32 or f16 (default: f16 if its commands agree
@@ -68,14 +69,14 @@ fn sources(weights: Option<&Path>) -> Result<(Source, Source)> {
             ModelKind::Smae => smae = Some(s),
         }
     }
-    let pick = |slot: Option<Source>, kind: ModelKind, default: &str| -> Result<Source> {
-        match slot {
-            Some(s) => Ok(s),
-            None if Path::new(default).exists() => file_source(Path::new(default)),
-            None => Ok(random_source(kind)),
+    let pick = |slot: Option<Source>, kind: ModelKind| -> Result<Source> {
+        match (slot, mmae_weights::shipped::path_for_kind(kind)) {
+            (Some(s), _) => Ok(s),
+            (None, Ok(path)) => file_source(&path),
+            (None, Err(_)) => Ok(random_source(kind)),
         }
     };
-    Ok((pick(mmae, ModelKind::Mmae, "weights/mmae.mmae")?, pick(smae, ModelKind::Smae, "weights/smae.mmae")?))
+    Ok((pick(mmae, ModelKind::Mmae)?, pick(smae, ModelKind::Smae)?))
 }
 
 /// A simple drive down a 2 m corridor: realistic enough inputs for timing and agreement.

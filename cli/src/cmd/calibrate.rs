@@ -10,9 +10,10 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Weights file (.mmae).
-    #[arg(long, default_value = "weights/reactive/smae.mmae")]
-    weights: PathBuf,
+    /// Weights file (.mmae) [default: the shipped smae.mmae, from weights/shipped/ here, the
+    /// checkout's or /usr/local/share/mmae/weights/].
+    #[arg(long)]
+    weights: Option<PathBuf>,
     /// Mode the controller will run the model in [default: smae for an SMAE, zci for an MMAE].
     #[arg(long, value_parser = ["zci", "pgci", "smae"])]
     mode: Option<String>,
@@ -28,8 +29,11 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let model =
-        mmae_weights::load_path(&args.weights).with_context(|| format!("loading {}", args.weights.display()))?;
+    let weights = match args.weights {
+        Some(p) => p,
+        None => mmae_weights::shipped::path(mmae_weights::shipped::Shipped::Smae)?,
+    };
+    let model = mmae_weights::load_path(&weights).with_context(|| format!("loading {}", weights.display()))?;
     let mode = match (args.mode.as_deref(), model.kind) {
         (Some("zci"), _) => Mode::Zci,
         (Some("pgci"), _) => Mode::Pgci,

@@ -10,8 +10,10 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Weights files to evaluate; an MMAE runs in ZCI and PGCI mode, an SMAE in SMAE mode.
-    #[arg(long, default_values = ["weights/reactive/mmae.mmae", "weights/reactive/smae.mmae"])]
+    /// Weights files to evaluate; an MMAE runs in ZCI and PGCI mode, an SMAE in SMAE mode
+    /// [default: the shipped mmae.mmae and smae.mmae, from weights/shipped/ here, the
+    /// checkout's or /usr/local/share/mmae/weights/].
+    #[arg(long)]
     weights: Vec<PathBuf>,
     /// Recorded data set (.mmds).
     #[arg(long)]
@@ -36,7 +38,13 @@ pub fn run(args: Args) -> Result<()> {
     let (_, held_out) = split_frames(&data.frames, args.validation_fraction.clamp(0.0, 1.0));
     let period = data.header.period_s as f64;
     let mut results: Vec<(PathBuf, OfflineResult)> = Vec::new();
-    for path in &args.weights {
+    let weights = if args.weights.is_empty() {
+        use mmae_weights::shipped::{Shipped, path};
+        vec![path(Shipped::Mmae)?, path(Shipped::Smae)?]
+    } else {
+        args.weights.clone()
+    };
+    for path in &weights {
         let model = mmae_weights::load_path(path).with_context(|| format!("loading {}", path.display()))?;
         for &mode in Mode::of(&model) {
             results.push((path.clone(), evaluate(&model, held_out, period, mode, 0)?));

@@ -155,10 +155,17 @@ fn modes(kind: ModelKind) -> &'static [Mode] {
     }
 }
 
-/// Per mode: the generated `(v, ω)` at every scan of every drive, and the laser reconstruction
+/// One mode's generated `(v, ω)` at every scan of every drive, and the laser reconstruction
 /// error where there is one.
+struct ModeCommands {
+    mode: Mode,
+    commands: Vec<(f32, f32)>,
+    errors: Vec<f32>,
+}
+
+/// Per mode of a model.
 struct Commands {
-    per_mode: Vec<(Mode, Vec<(f32, f32)>, Vec<f32>)>,
+    per_mode: Vec<ModeCommands>,
 }
 
 fn commands(model: &Model, drives: &[Drive]) -> Result<Commands> {
@@ -178,7 +185,7 @@ fn commands(model: &Model, drives: &[Drive]) -> Result<Commands> {
                 errors.extend(o.confidence);
             }
         }
-        per_mode.push((mode, out, errors));
+        per_mode.push(ModeCommands { mode, commands: out, errors });
     }
     Ok(Commands { per_mode })
 }
@@ -217,17 +224,17 @@ fn nan_max(a: f32, b: f32) -> f32 {
 fn difference(a: &Commands, b: &Commands) -> (Vec<(Mode, Difference)>, Difference) {
     let mut per_mode = Vec::new();
     let mut total = Difference::default();
-    for ((mode, ca, ea), (_, cb, eb)) in a.per_mode.iter().zip(&b.per_mode) {
+    for (ma, mb) in a.per_mode.iter().zip(&b.per_mode) {
         let mut d = Difference::default();
-        for (x, y) in ca.iter().zip(cb) {
+        for (x, y) in ma.commands.iter().zip(&mb.commands) {
             d.linear_mps = nan_max(d.linear_mps, (x.0 - y.0).abs());
             d.angular_rps = nan_max(d.angular_rps, (x.1 - y.1).abs());
         }
-        for (x, y) in ea.iter().zip(eb) {
+        for (x, y) in ma.errors.iter().zip(&mb.errors) {
             d.reconstruction_rel = nan_max(d.reconstruction_rel, (x - y).abs() / y.abs().max(1e-12));
         }
         total = total.merge(d);
-        per_mode.push((*mode, d));
+        per_mode.push((ma.mode, d));
     }
     (per_mode, total)
 }
