@@ -240,7 +240,8 @@ impl StandardSip {
         }
         sip.sonar_count = count;
         // Each later group is read only if the packet goes on, as ARIA does; a group cut short
-        // (not sent by any known firmware) is left out.
+        // (not sent by any known firmware) is left out, and so is everything after it: a group
+        // means what it means by its position, so the bytes of a short one are not the next's.
         if r.left() >= 5 {
             sip.io = Some(SipIo {
                 analog_selected: r.u16("TIMER")?,
@@ -249,16 +250,16 @@ impl StandardSip {
                 digout: r.u8("DIGOUT")?,
             });
         }
-        if r.left() >= 2 {
+        if sip.io.is_some() && r.left() >= 2 {
             sip.battery_x10 = Some(r.u16("BATTERYX10")?);
         }
-        if r.left() >= 1 {
+        if sip.battery_x10.is_some() && r.left() >= 1 {
             sip.charge_state = Some(r.u8("CHARGESTATE")?);
         }
-        if r.left() >= 2 {
+        if sip.charge_state.is_some() && r.left() >= 2 {
             sip.rot_vel_x10 = Some(r.i16("ROTVEL")?);
         }
-        if r.left() >= 2 {
+        if sip.rot_vel_x10.is_some() && r.left() >= 2 {
             sip.fault_flags = Some(r.u16("FAULTFLAGS")?);
         }
         Ok(sip)
