@@ -20,7 +20,7 @@ targets=("${@:-${all[@]}}")
 feeds() {
     case "$1" in
         lms200_parse) echo 'LMS200 stream parsers, scan and reply decoders' ;;
-        arcos_parse) echo 'ARCOS packet parser, command, SIP and CONFIGpac decoders, base emulator' ;;
+        arcos_parse) echo 'ARCOS packet parser, command, SIP and CONFIGpac decoders' ;;
         weights_load) echo '`.mmae` loader, raw and with length and CRC fitted' ;;
         dataset_read) echo '`.mmds` reader, raw and with every CRC fitted' ;;
         mapserver_load) echo 'map_server YAML and its PNG/PGM image' ;;
@@ -30,14 +30,14 @@ feeds() {
     esac
 }
 
-# The longest input of each target: room for a few telegrams or records beyond the seeds (an
-# LMS200 scan telegram is 370 bytes, an ARCOS packet at most 207, a data set frame 750). A map's
-# YAML and PNG take 250 bytes; 1 KB of PNG already inflates to a megapixel, and YAML parsing is
-# the slowest step per byte, so map inputs are kept shortest.
+# The longest input of each target: room for a few records beyond the seeds (an ARCOS packet is
+# at most 207 bytes, a data set frame 750) or a scan telegram and more (372 bytes; the LMS200
+# parsers take the input in pieces of 1 to 7 bytes, and longer inputs cost more than linearly).
+# A map's YAML and PNG take 250 bytes; 1 KB of PNG already inflates to a megapixel.
 max_len() {
     case "$1" in
-        arcos_parse) echo 512 ;;
-        lms200_parse | poses_parse | mapserver_load) echo 1024 ;;
+        arcos_parse | lms200_parse) echo 512 ;;
+        poses_parse | mapserver_load) echo 1024 ;;
         *) echo 2048 ;;
     esac
 }
@@ -45,8 +45,8 @@ max_len() {
 # Inputs libFuzzer saved as crashing, running out of memory or time, or leaking.
 artifacts() {
     [ -d "artifacts/$1" ] || { echo 0; return; }
-    find "artifacts/$1" -type f \( -name 'crash-*' -o -name 'oom-*' -o -name 'timeout-*' -o -name 'leak-*' \) 2>/dev/null |
-        wc -l
+    find "artifacts/$1" -type f \( -name 'crash-*' -o -name 'oom-*' -o -name 'timeout-*' -o -name 'leak-*' \) \
+        2>/dev/null | wc -l
 }
 
 # 10000000 -> 10,000,000
@@ -54,7 +54,10 @@ thousands() {
     echo "$1" | sed ':a;s/\B[0-9]\{3\}\>/,&/;ta'
 }
 
-command -v cargo-fuzz >/dev/null || { echo "error: cargo-fuzz is not installed (cargo install cargo-fuzz)" >&2; exit 2; }
+if ! command -v cargo-fuzz >/dev/null; then
+    echo "error: cargo-fuzz is not installed (cargo install cargo-fuzz)" >&2
+    exit 2
+fi
 mkdir -p logs
 for t in "${targets[@]}"; do feeds "$t" >/dev/null; done
 if [ "${KEEP_CORPUS:-0}" != 1 ]; then
@@ -71,8 +74,8 @@ for t in "${targets[@]}"; do
     before=$(artifacts "$t")
     start=$(date +%s.%N)
     status=0
-    nice -n 19 cargo +nightly fuzz run -a "$t" -- -runs="$runs" -max_len="$(max_len "$t")" -print_final_stats=1 \
-        >"logs/$t.log" 2>&1 || status=$?
+    nice -n 19 cargo +nightly fuzz run -a "$t" -- \
+        -runs="$runs" -max_len="$(max_len "$t")" -print_final_stats=1 >"logs/$t.log" 2>&1 || status=$?
     end=$(date +%s.%N)
     inputs=$(sed -n 's/^stat::number_of_executed_units: *//p' "logs/$t.log" | tail -n 1)
     units=$(find "corpus/$t" -type f | wc -l)
@@ -82,7 +85,7 @@ for t in "${targets[@]}"; do
     [ "$found" -eq 0 ] || crashed=1
     seconds=$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.0f", b - a }')
     printf '| `%s` | %s | %s | %d min %02d s | %s files, %s bytes | %s |\n' \
-        "$t" "$(feeds "$t")" "$(thousands "${inputs:-0}")" $((seconds / 60)) $((seconds % 60)) "$units" \
-        "$(thousands "$bytes")" "$found"
+        "$t" "$(feeds "$t")" "$(thousands "${inputs:-0}")" $((seconds / 60)) $((seconds % 60)) \
+        "$units" "$(thousands "$bytes")" "$found"
 done
 exit "$crashed"
