@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use iceoryx2::prelude::*;
 use mmae_ipc::{Services, node_names, open_status};
-use mmae_system_tests::{Stack, StackOptions, now_ns};
+use mmae_system_tests::{Stack, StackOptions, binary, now_ns, workspace_root};
 use serde_json::Value;
 
 /// Allowance above the 250 ms budget for a bridge loop pass (10 ms), the emulator's loop (1 ms)
@@ -83,7 +83,7 @@ fn a_killed_or_hung_controller_stops_the_motors_and_a_restarted_one_drives_again
 
     let ms = stop_latency_ms(&mut stack, "kill -9 controller", |s| s.controller.as_mut().unwrap().kill());
     assert!(ms <= BUDGET_MS, "kill -9 controller: {ms:.0} ms");
-    stack.controller.as_mut().unwrap().restart();
+    stack.controller.as_mut().unwrap().restart().expect("restarting the daemon");
     recovers(&stack, "controller restarted");
 
     let ms =
@@ -101,7 +101,7 @@ fn laser_faults_stop_the_motors_and_the_stack_recovers() {
 
     let ms = stop_latency_ms(&mut stack, "kill -9 laser driver", |s| s.laser_driver.kill());
     assert!(ms <= BUDGET_MS, "kill -9 laser driver: {ms:.0} ms\n{}", stack.logs());
-    stack.laser_driver.restart();
+    stack.laser_driver.restart().expect("restarting the daemon");
     recovers(&stack, "laser driver restarted");
 
     let ms = stop_latency_ms(&mut stack, "laser stops answering", |s| s.emulator.command("fault lms silent on"));
@@ -146,7 +146,7 @@ fn a_killed_motor_bridge_leaves_the_robot_to_its_firmware_watchdog_and_a_new_one
         })
         .unwrap_or_else(|| panic!("the wheels did not come to rest\n{}", stack.logs()));
     // The robot is still open from the dead bridge's session; the new one closes and resyncs.
-    stack.motor_bridge.restart();
+    stack.motor_bridge.restart().expect("restarting the daemon");
     recovers(&stack, "bridge restarted");
 }
 
@@ -191,99 +191,51 @@ fn serial_garbage_on_both_lines_is_counted_and_skipped() {
     }
 }
 
-/// One fault of the soak test: how to inject it, how to clear it, and whether the firmware's
-/// watchdog (2 s) rather than a zero command is what stops the robot.
-#[derive(Debug, Clone, Copy)]
-enum Soak {
-    KillController,
-    HangController,
-    KillLaserDriver,
-    LaserSilent,
-    LaserDazzled,
-    LaserUnplugged,
-    RobotUnplugged,
-}
-
-impl Soak {
-    const ALL: [Soak; 7] = [
-        Soak::KillController,
-        Soak::HangController,
-        Soak::KillLaserDriver,
-        Soak::LaserSilent,
-        Soak::LaserDazzled,
-        Soak::LaserUnplugged,
-        Soak::RobotUnplugged,
-    ];
-
-    fn inject(self, s: &mut Stack) {
-        match self {
-            Soak::KillController => s.controller.as_mut().unwrap().kill(),
-            Soak::HangController => s.controller.as_ref().unwrap().signal(libc::SIGSTOP),
-            Soak::KillLaserDriver => s.laser_driver.kill(),
-            Soak::LaserSilent => s.emulator.command("fault lms silent on"),
-            Soak::LaserDazzled => s.emulator.command("fault lms dazzle on"),
-            Soak::LaserUnplugged => s.emulator.command("fault lms hangup"),
-            Soak::RobotUnplugged => s.emulator.command("fault arcos hangup"),
-        }
-    }
-
-    fn clear(self, s: &mut Stack) {
-        match self {
-            Soak::KillController => s.controller.as_mut().unwrap().restart(),
-            Soak::HangController => s.controller.as_ref().unwrap().signal(libc::SIGCONT),
-            Soak::KillLaserDriver => s.laser_driver.restart(),
-            Soak::LaserSilent | Soak::LaserDazzled | Soak::LaserUnplugged => s.emulator.command("fault lms clear"),
-            Soak::RobotUnplugged => s.emulator.command("fault arcos clear"),
-        }
-    }
-}
-
-/// Many faults in a row, chosen by a fixed seed, within a bounded time: each must stop the
-/// robot in time and be recovered from. Prints how many were survived.
+/// `mmae soak --faults 20 --seed 1 --json`: twenty faults drawn from the whole set (kills and
+/// SIGSTOPs of each daemon, laser stall, dazzle, NaN and future-stamped scans, garbage,
+/// hang-ups, TCP drop, cable pull), each stopped within its budget and recovered from; the
+/// object has the documented fields and adds up.
 #[test]
-fn soak_random_faults_in_a_row() {
-    let mut stack = Stack::start("soak", &StackOptions::default());
-    stack.wait_until_driving(Duration::from_secs(30));
-    let started = std::time::Instant::now();
-    let mut state = 0x5eed_u64;
-    let (mut survived, mut tried) = (0, 0);
-    let mut failures = Vec::new();
-    while tried < 12 && started.elapsed() < Duration::from_secs(90) {
-        // xorshift: a fixed sequence of faults on every run.
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        let fault = Soak::ALL[(state % Soak::ALL.len() as u64) as usize];
-        tried += 1;
-        wait_driving(&stack, &format!("{fault:?}"));
-        let mark = stack.emulator.mark();
-        let t0 = now_ns();
-        fault.inject(&mut stack);
-        let stopped = match fault {
-            // The bridge cannot reach the robot: its firmware stops it after 2 s without packets.
-            Soak::RobotUnplugged => stack
-                .emulator
-                .wait_for_after(mark, Duration::from_secs(5), |r| r["event"] == "firmware_watchdog")
-                .map(|r| (r["mono_ns"].as_u64().unwrap() as f64 - t0 as f64) / 1e6 <= 2000.0 + MARGIN_MS),
-            _ => {
-                let budget = if matches!(fault, Soak::LaserDazzled) { DAZZLE_STOP_MS } else { BUDGET_MS };
-                stack
-                    .emulator
-                    .wait_for_after(mark, Duration::from_secs(5), is_stop)
-                    .map(|r| (r["mono_ns"].as_u64().unwrap() as f64 - t0 as f64) / 1e6 <= budget)
-            }
-        };
-        std::thread::sleep(Duration::from_millis(300));
-        fault.clear(&mut stack);
-        let again = stack.emulator.wait_for_after(stack.emulator.mark(), Duration::from_secs(30), is_drive);
-        let collided = stack.emulator.reports().iter().any(|r| r["event"] == "collision");
-        if stopped == Some(true) && again.is_some() && !collided {
-            survived += 1;
-        } else {
-            failures.push(format!("{fault:?}: stopped in time {stopped:?}, drove again {}", again.is_some()));
+fn soak_of_twenty_faults_has_no_miss_and_recovers_from_each() {
+    let out = tempfile::tempdir().unwrap();
+    let run = std::process::Command::new(binary("mmae"))
+        .args(["soak", "--faults", "20", "--seed", "1", "--json", "--out"])
+        .arg(out.path())
+        .current_dir(workspace_root())
+        .output()
+        .expect("running mmae soak");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    let records = std::fs::read_to_string(out.path().join("faults.jsonl")).unwrap_or_default();
+    assert!(run.status.success(), "mmae soak failed: {}\n{stdout}\n{stderr}\nrecords:\n{records}", run.status);
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 1, "one object on standard output: {stdout}");
+    let summary: Value = serde_json::from_str(lines[0]).expect("a JSON object");
+    let mut keys: Vec<&str> = summary.as_object().unwrap().keys().map(String::as_str).collect();
+    keys.sort_unstable();
+    assert_eq!(keys, ["by_kind", "faults", "misses", "recoveries", "stop_latency_ms"]);
+    assert_eq!(summary["faults"], 20);
+    assert_eq!(summary["misses"], 0, "{summary}\n{records}");
+    assert_eq!(summary["recoveries"], 20, "{summary}\n{records}");
+    let latency = &summary["stop_latency_ms"];
+    let (p50, p99, max) =
+        (latency["p50"].as_f64().unwrap(), latency["p99"].as_f64().unwrap(), latency["max"].as_f64().unwrap());
+    assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{latency}");
+    // Every kind is listed; the kinds drawn add up to the whole.
+    let by_kind = summary["by_kind"].as_object().unwrap();
+    assert_eq!(by_kind.len(), 14, "{summary}");
+    let total: u64 = by_kind.values().map(|k| k["faults"].as_u64().unwrap()).sum();
+    assert_eq!(total, 20);
+    assert!(by_kind.values().filter(|k| k["faults"].as_u64().unwrap() > 0).count() >= 6, "{summary}");
+    for (name, k) in by_kind {
+        assert_eq!(k["misses"], 0, "{name}");
+        assert_eq!(k["recoveries"], k["faults"], "{name}");
+        if k["faults"].as_u64().unwrap() > 0 && name != "serial-garbage" {
+            assert!(k["stop_latency_ms"]["p50"].as_f64().unwrap() <= k["stop_latency_ms"]["max"].as_f64().unwrap());
         }
     }
-    eprintln!("soak: survived {survived} of {tried} faults in {:.0} s", started.elapsed().as_secs_f64());
-    assert!(failures.is_empty(), "{failures:?}\n{}", stack.logs());
-    assert!(tried >= 6, "only {tried} faults fitted in the time");
+    // One record per fault, each with its stop and recovery.
+    let records: Vec<Value> = records.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(records.len(), 20);
+    assert!(records.iter().all(|r| r["miss"] == false && r["recovered"] == true), "{records:?}");
 }

@@ -45,6 +45,9 @@ enum Command {
     Emulate(cmd::emulate::Args),
     /// Run the whole stack against the emulator and show the robot drive (the main demo).
     Demo(cmd::demo::Args),
+    /// Inject a long run of random faults into the emulated stack, checking each stops the
+    /// motors in time and is recovered from.
+    Soak(cmd::soak::Args),
     /// Run one of the stack's daemons in this process (used by `mmae demo`).
     #[command(name = "__daemon", hide = true)]
     Daemon {
@@ -80,6 +83,7 @@ fn main() -> ExitCode {
         Command::Calibrate(args) => cmd::calibrate::run(args),
         Command::Emulate(args) => cmd::emulate::run(args),
         Command::Demo(args) => cmd::demo::run(args),
+        Command::Soak(args) => cmd::soak::run(args),
         Command::Daemon { name, args } => return cmd::demo::run_daemon(&name, args),
         Command::Teleop(args) => cmd::teleop::run(args),
         Command::View(args) => cmd::view::run(args),

@@ -74,7 +74,7 @@ impl Default for StackOptions {
             start: None,
             noise: 0.0,
             mode: "smae".into(),
-            weights: "weights/shipped/smae.mmae".into(),
+            weights: shipped_smae(),
             controller: true,
             lms_baud: 38400,
             lms_output: "next-sweep".into(),
@@ -85,6 +85,14 @@ impl Default for StackOptions {
             emulator_args: Vec::new(),
         }
     }
+}
+
+/// The shipped SMAE's file; where it is looked for first if it is nowhere (the controller
+/// then says so, naming the path).
+fn shipped_smae() -> PathBuf {
+    use mmae_weights::shipped::{SHIPPED_DIR, Shipped};
+    mmae_weights::shipped::path(Shipped::Smae)
+        .unwrap_or_else(|_| Path::new(SHIPPED_DIR).join(Shipped::Smae.file_name()))
 }
 
 /// The emulator and the three daemons, running: stopped in order (controller, bridge, driver,

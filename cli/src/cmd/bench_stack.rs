@@ -10,7 +10,7 @@ use mmae_engine::{Engine, EngineConfig, Mode};
 use mmae_ipc::{Services, monotonic_now_ns, open_cmd_vel, open_scan};
 use serde_json::json;
 
-use crate::stack::{LmsBaud, LmsOutput, StackOptions, launch};
+use crate::stack::{LmsBaud, LmsOutput, Programs, Stack, StackOptions};
 
 /// Runs the emulator, laser driver, controller and motor bridge (short corridor, shipped SMAE)
 /// and measures from a subscriber beside them, after a few seconds of warm-up:
@@ -93,17 +93,17 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
     std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
     let prefix = format!("bench-stack-{}", std::process::id());
     let options = StackOptions {
-        world: "short".into(),
-        start: None,
-        noise: 0.0,
-        mode: "smae",
+        mode: "smae".into(),
         weights: args.weights.clone(),
-        lms_baud: args.lms_baud,
-        lms_output: args.lms_output,
+        lms_baud: args.lms_baud.bits_per_second(),
+        lms_output: args.lms_output.timing().name().into(),
         status_period_s: 1.0,
         prefix: prefix.clone(),
+        logs: Some(logs.clone()),
+        ..StackOptions::default()
     };
-    let mut stack = launch(&options, &logs)?;
+    let mut stack = Stack::launch(&Programs::this_executable()?, &options)?;
+    let reports = stack.emulator.reports.take_channel();
 
     let services = Services::new(&prefix)?;
     let node = mmae_ipc::create_node(None)?;
@@ -154,17 +154,15 @@ pub fn run(args: BenchStackArgs) -> Result<()> {
                 seen_commands.push((*c, now));
             }
         }
-        while let Ok(report) = stack.reports.try_recv() {
+        while let Ok(report) = reports.try_recv() {
             if report["event"] == "scan"
                 && let Some(t) = report["measured_mono_ns"].as_u64()
             {
                 truths_ns.push(t);
             }
         }
-        for p in stack.daemons.iter_mut() {
-            if let Ok(Some(status)) = p.child.try_wait() {
-                bail!("{} exited ({status}) during the measurement; its log is in {}", p.name, logs.display());
-            }
+        if let Some((name, status)) = stack.first_exited() {
+            bail!("{name} exited ({status}) during the measurement; its log is in {}", logs.display());
         }
     }
     let span_s = measuring_from_ns.map_or(0.0, |t0| (monotonic_now_ns() - t0) as f64 / 1e9);

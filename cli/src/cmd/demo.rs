@@ -5,7 +5,6 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
@@ -15,7 +14,7 @@ use mmae_sim::trajectory::TrajectoryPoint;
 use mmae_sim::{Grid, World};
 
 use super::demo_watch::{Seen, TopicWatch, Watch};
-use crate::stack::{LmsBaud, LmsOutput, Process, StackOptions, launch, launch_on_simulator};
+use crate::stack::{LmsBaud, LmsOutput, Programs, SimulatorStack, Stack, StackOptions};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum ModeArg {
@@ -146,22 +145,22 @@ pub fn run(args: Args) -> Result<()> {
     }
     let options = StackOptions {
         world: world_spec.clone().unwrap_or_default(),
-        start: args.start,
+        start: args.start.map(|p| [p.x, p.y, p.theta.to_degrees()]),
         noise: args.noise,
-        mode: args.mode.name(),
+        mode: args.mode.name().into(),
         weights: weights.clone(),
-        lms_baud: args.lms_baud,
-        lms_output: args.lms_output,
+        lms_baud: args.lms_baud.bits_per_second(),
+        lms_output: args.lms_output.timing().name().into(),
         status_period_s: 0.1,
         prefix: prefix.clone(),
+        logs: Some(logs.clone()),
+        ..StackOptions::default()
     };
     let services = Services::new(&prefix)?;
-    let processes = |stack: &crate::stack::RunningStack| {
-        stack.daemons.iter().map(|p| format!("{} (pid {})", p.name, p.child.id())).collect::<Vec<_>>().join(", ")
-    };
+    let programs = Programs::this_executable()?;
     let (mut stack, mut watch) = match &args.mobilesim {
         None => {
-            let mut stack = launch(&options, &logs)?;
+            let stack = Stack::launch(&programs, &options)?;
             eprintln!(
                 "demo: {} in {}, weights {}, LMS200 at {} baud ({}); processes {}, logs in {}",
                 args.mode.name(),
@@ -169,34 +168,34 @@ pub fn run(args: Args) -> Result<()> {
                 weights.display(),
                 args.lms_baud.bits_per_second(),
                 args.lms_output.timing(),
-                processes(&stack),
+                stack.describe(),
                 logs.display()
             );
-            let reports = std::mem::replace(&mut stack.reports, mpsc::channel().1);
-            (stack, Watch::Emulator(reports))
+            let reports = stack.emulator.reports.take_channel();
+            (Launched::Emulated(Box::new(stack)), Watch::Emulator(reports))
         }
         Some(address) => {
             // Subscribed before the bridge starts, so the first scans and poses are seen.
             let watch = Watch::Simulator(Box::new(TopicWatch::open(&services)?));
-            let stack = launch_on_simulator(address, &options, &logs)?;
+            let stack = SimulatorStack::launch(&programs, address, &options)?;
             eprintln!(
                 "demo: {} on the simulator at {address}, weights {}; processes {}, logs in {}",
                 args.mode.name(),
                 weights.display(),
-                processes(&stack),
+                stack.describe(),
                 logs.display()
             );
-            (stack, watch)
+            (Launched::Simulator(stack), watch)
         }
     };
 
     let node = mmae_ipc::create_node(None)?;
     let commands = open_cmd_vel(&node, &services)?.subscriber()?;
 
-    let outcome = drive(&args, &mut watch, &commands, &mut stack.daemons, &interrupted);
+    let outcome = drive(&args, &mut watch, &commands, &mut stack, &interrupted);
     // The controller first, then the bridge (it stops the motors), then the rest.
     stack.stop();
-    viewer.stop(Duration::from_secs(5));
+    viewer.terminate(Duration::from_secs(5));
     let outcome = outcome?;
 
     let csv = args.out.join("trajectory.csv");
@@ -285,12 +284,36 @@ struct Outcome {
     frames_missing: u64,
 }
 
+/// The processes the demo started: the whole emulated stack, or the bridge and controller on a
+/// simulator.
+enum Launched {
+    Emulated(Box<Stack>),
+    Simulator(SimulatorStack),
+}
+
+impl Launched {
+    fn first_exited(&mut self) -> Option<(String, std::process::ExitStatus)> {
+        match self {
+            Launched::Emulated(stack) => stack.first_exited(),
+            Launched::Simulator(stack) => stack.first_exited(),
+        }
+    }
+
+    /// The controller first, then the bridge (it stops the motors), then the rest.
+    fn stop(&mut self) {
+        match self {
+            Launched::Emulated(stack) => stack.stop(),
+            Launched::Simulator(stack) => stack.stop(),
+        }
+    }
+}
+
 /// Follows the robot until the duration, a collision, Ctrl-C or a dead process.
 fn drive(
     args: &Args,
     watch: &mut Watch,
     commands: &mmae_ipc::Subscriber<VelocityCommand>,
-    stack: &mut [Process],
+    stack: &mut Launched,
     interrupted: &AtomicBool,
 ) -> Result<Outcome> {
     let terminal = std::io::stderr().is_terminal();
@@ -315,11 +338,9 @@ fn drive(
             outcome.aborted = Some("interrupted".into());
             break;
         }
-        for p in stack.iter_mut() {
-            if let Ok(Some(status)) = p.child.try_wait() {
-                outcome.aborted =
-                    Some(format!("{} exited ({status}); see its log in {}", p.name, args.out.join("logs").display()));
-            }
+        if let Some((name, status)) = stack.first_exited() {
+            outcome.aborted =
+                Some(format!("{name} exited ({status}); see its log in {}", args.out.join("logs").display()));
         }
         if outcome.aborted.is_some() {
             break;

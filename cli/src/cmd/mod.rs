@@ -19,6 +19,7 @@ pub mod record;
 pub mod record_live;
 pub mod render;
 pub mod report;
+pub mod soak;
 pub mod teleop;
 pub mod train;
 pub mod view;

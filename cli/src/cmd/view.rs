@@ -15,7 +15,7 @@ use mmae_ipc::Services;
 use mmae_sim::World;
 
 use super::view_bridge::Bridge;
-use crate::stack::Process;
+use crate::stack::Daemon;
 use crate::viz::live::{LiveScene, TimeBase};
 use crate::viz::mcap_file::McapFile;
 use crate::viz::scene::LaserMount;
@@ -153,23 +153,16 @@ pub fn run(args: Args) -> Result<()> {
 
 /// Starts `mmae view` for the demo: recording to `mcap`, and serving on `listen` if given;
 /// standard error goes to `logs/view.log`. Returns once it has subscribed.
-pub fn start_for_demo(prefix: &str, mcap: &Path, listen: Option<SocketAddr>, logs: &Path) -> Result<Process> {
+pub fn start_for_demo(prefix: &str, mcap: &Path, listen: Option<SocketAddr>, logs: &Path) -> Result<Daemon> {
     let exe = std::env::current_exe().context("finding the mmae executable")?;
-    let log_path = logs.join("view.log");
-    let log = std::fs::File::create(&log_path).with_context(|| format!("creating {}", log_path.display()))?;
-    let mut command = std::process::Command::new(exe);
-    command.args(["view", "--service-prefix", prefix, "--mcap"]).arg(mcap);
+    let mut args: Vec<std::ffi::OsString> =
+        vec!["view".into(), "--service-prefix".into(), prefix.into(), "--mcap".into(), mcap.into()];
     match listen {
-        Some(address) => command.arg("--listen").arg(address.to_string()),
-        None => command.arg("--no-server"),
-    };
-    let child = command
-        .stdin(std::process::Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
-        .spawn()
-        .context("starting mmae view")?;
-    let mut process = Process { name: "view", child };
+        Some(address) => args.extend(["--listen".into(), address.to_string().into()]),
+        None => args.push("--no-server".into()),
+    }
+    let mut process = Daemon::start("view", &exe, &args, logs).context("starting mmae view")?;
+    let log_path = process.log.clone();
     // Subscribed before the daemons start, so the log has their first messages.
     let deadline = Instant::now() + Duration::from_secs(10);
     loop {
@@ -177,11 +170,11 @@ pub fn start_for_demo(prefix: &str, mcap: &Path, listen: Option<SocketAddr>, log
         if text.contains("view: subscribed") && (listen.is_none() || text.contains("view: serving")) {
             return Ok(process);
         }
-        if let Ok(Some(status)) = process.child.try_wait() {
+        if let Some(status) = process.exited() {
             bail!("mmae view exited ({status}): {}", text.trim());
         }
         if Instant::now() > deadline {
-            process.stop(Duration::from_secs(1));
+            process.terminate(Duration::from_secs(1));
             bail!("mmae view did not start within 10 s (see {})", log_path.display());
         }
         std::thread::sleep(Duration::from_millis(20));
