@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use iceoryx2::prelude::*;
 use mmae_engine::{Confidence, Engine, EngineConfig, Limits, Mode, Precision};
-use mmae_ipc::daemon::Notifier;
+use mmae_daemon::Notifier;
 use std::path::PathBuf;
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -76,7 +76,7 @@ struct Args {
 const DEFAULT_CONFIG: &str = "/etc/mmae/controller.toml";
 
 fn load_config(args: &Args) -> Result<ControllerConfig> {
-    let mut config = mmae_ipc::daemon::load_config(args.config.as_deref(), DEFAULT_CONFIG, |text| {
+    let mut config = mmae_daemon::load_config(args.config.as_deref(), DEFAULT_CONFIG, |text| {
         ControllerConfig::from_toml(text).map_err(anyhow::Error::from)
     })?;
     if let Some(prefix) = &args.service_prefix {
@@ -97,8 +97,8 @@ where
     T: Into<std::ffi::OsString> + Clone,
 {
     let args = Args::parse_from(args);
-    mmae_ipc::daemon::init_logging();
-    mmae_ipc::daemon::exit_code(run(args))
+    mmae_daemon::init_logging();
+    mmae_daemon::exit_code(run(args))
 }
 
 fn run(args: Args) -> Result<()> {
@@ -110,7 +110,7 @@ fn run(args: Args) -> Result<()> {
     let notifier = Notifier::from_env();
     let config = load_config(&args)?;
     // SIGTERM and SIGINT only raise a flag; the loop publishes a stop and exits.
-    let terminate = mmae_ipc::daemon::stop_on_signals()?;
+    let terminate = mmae_daemon::stop_on_signals()?;
 
     let mode = match args.mode {
         ModeArg::Zci => Mode::Zci,
@@ -144,11 +144,11 @@ fn run(args: Args) -> Result<()> {
     );
 
     if args.lock_memory {
-        mmae_ipc::realtime::lock_memory().context("--lock-memory")?;
+        mmae_daemon::realtime::lock_memory().context("--lock-memory")?;
         tracing::info!("memory locked");
     }
 
-    let services = mmae_ipc::daemon::services(&config.service_prefix).context("the service prefix")?;
+    let services = mmae_daemon::services(&config.service_prefix).context("the service prefix")?;
     let ports = Ports::open(&services).context("opening the iceoryx2 services")?;
     let core = ControllerCore::new(engine, config.clone());
     // From here on every way out publishes a stop (the daemon does it when dropped).

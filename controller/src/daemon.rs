@@ -16,7 +16,7 @@ use crate::clock::Clock;
 use crate::core::{ControllerCore, TickResult};
 use crate::schedule::{ScheduleStats, ScheduledController};
 use iceoryx2::prelude::*;
-use mmae_ipc::daemon::{FixedText, Notifier};
+use mmae_daemon::{FixedText, Notifier};
 use mmae_ipc::{
     LaserScan, LifecycleState, NodeStatus, Publisher, Services, Subscriber, VelocityCommand, create_node, node_names,
     open_cmd_vel, open_scan, open_status, status_flags,

@@ -12,7 +12,7 @@ use mmae_controller::config::ControllerConfig;
 use mmae_controller::core::ControllerCore;
 use mmae_controller::daemon::{Cycle, Daemon, Ports};
 use mmae_engine::{Engine, EngineConfig, Mode};
-use mmae_ipc::daemon::Notifier;
+use mmae_daemon::Notifier;
 use mmae_ipc::{LaserScan, Services, open_cmd_vel, open_scan, open_status, publish_scan};
 use mmae_weights::{Model, ModelKind};
 use std::alloc::{GlobalAlloc, Layout, System};

@@ -112,14 +112,11 @@
 
 pub mod clock;
 mod cmd_vel;
-#[cfg(feature = "daemon")]
-pub mod daemon;
 mod error;
 pub mod flags;
 mod ground_truth;
 mod node;
 mod odom;
-pub mod realtime;
 mod scan;
 pub mod services;
 mod status;

@@ -9,8 +9,9 @@ use crate::link::Endpoint;
 use crate::lms200::Units;
 use anyhow::{Context, Result};
 use clap::Parser;
-use mmae_ipc::daemon::Notifier;
-use mmae_ipc::{MonotonicClock, daemon};
+use mmae_daemon as daemon;
+use mmae_daemon::Notifier;
+use mmae_ipc::MonotonicClock;
 
 /// Drives a SICK LMS200 laser scanner over its serial line and publishes every scan (181 ranges
 /// over 180 degrees, in metres) on iceoryx2, stamped with CLOCK_MONOTONIC.

@@ -1,7 +1,7 @@
 //! Where scans and status reports go: iceoryx2 and systemd in the daemon, a recorder in tests.
 
 use iceoryx2::prelude::*;
-use mmae_ipc::daemon::Notifier;
+use mmae_daemon::Notifier;
 use mmae_ipc::{
     LaserScan, NodeStatus, Publisher, Services, create_node, monotonic_now_ns, node_names, open_scan, open_status,
 };

@@ -7,8 +7,8 @@ use crate::arcos::ModelSetting;
 use crate::motor_bridge::{Bridge, BridgeConfig, Ports};
 use anyhow::{Context, Result};
 use clap::Parser;
+use mmae_daemon as daemon;
 use mmae_ipc::clock::MonotonicClock;
-use mmae_ipc::daemon;
 
 /// Connects to a Pioneer P3-DX (ARCOS firmware) on a serial port, or to MobileSim/AMRISim or
 /// the mmae emulator over TCP, and drives it with the velocity commands published on
@@ -131,7 +131,7 @@ fn run(args: Args) -> Result<()> {
     }
     let config = load_config(&args)?;
     if args.lock_memory {
-        mmae_ipc::realtime::lock_memory().context("--lock-memory")?;
+        mmae_daemon::realtime::lock_memory().context("--lock-memory")?;
         tracing::info!("memory locked");
     }
     // SIGTERM and SIGINT only raise a flag; the loop stops and closes the robot, then exits.

@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use iceoryx2::prelude::{Node, ipc};
 use mmae_ipc::clock::Clock;
-use mmae_ipc::daemon::Notifier;
+use mmae_daemon::Notifier;
 use mmae_ipc::{
     ControlMode, GroundTruth, LaserScan, LifecycleState, NodeStatus, Odometry, Publisher, Services, Subscriber, Topic,
     VelocityCommand, cmd_flags, create_node, node_names, open_cmd_vel, open_cmd_vel_executed, open_ground_truth,

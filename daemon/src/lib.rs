@@ -1,7 +1,13 @@
-//! What every mmae daemon does around its loop (feature `daemon`; outside clients of the
-//! messages do not need it): logging, the configuration file, the stop signal, the exit status,
-//! and the systemd notifier of the loop ([`Notifier`]: watchdog pings and status lines without
-//! allocating, from one socket opened at start).
+//! # mmae-daemon
+//!
+//! What every mmae daemon (`mmae-laser-driver`, `mmae-controller`, `mmae-motor-bridge`) does
+//! around its loop; outside clients of the messages (`mmae-ipc`) do not need it: logging, the
+//! configuration file, the stop signal, the exit status, the systemd notifier of the loop
+//! ([`Notifier`]: watchdog pings and status lines without allocating, from one socket opened at
+//! start), and locking memory ([`realtime`]).
+#![deny(missing_docs)]
+
+pub mod realtime;
 
 use std::ffi::OsStr;
 use std::fmt::Write;
@@ -13,7 +19,7 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context;
 
-use crate::{Services, ServicesError};
+use mmae_ipc::{Services, ServicesError};
 
 /// Logs to standard error for the journal: the level from `RUST_LOG` (info by default), colours
 /// only on a terminal. A second call (a daemon run in-process twice) keeps the first setup.
@@ -89,7 +95,7 @@ pub fn services(prefix: &str) -> Result<Services, ServicesError> {
 /// in [`failures`](Notifier::failures)), and the next ping goes out a watchdog interval later.
 ///
 /// ```
-/// use mmae_ipc::daemon::Notifier;
+/// use mmae_daemon::Notifier;
 /// let mut notifier = Notifier::from_env();
 /// notifier.ready("running");
 /// let now_ns = mmae_ipc::monotonic_now_ns();
