@@ -10,7 +10,7 @@ use crate::daemon::{Daemon, Ports};
 use anyhow::{Context, Result};
 use clap::Parser;
 use iceoryx2::prelude::*;
-use mmae_engine::{Confidence, Engine, EngineConfig, Limits, Mode, Precision};
+use mmae_engine::{Engine, Mode, Precision};
 use mmae_daemon::Notifier;
 use std::path::PathBuf;
 
@@ -121,18 +121,7 @@ fn run(args: Args) -> Result<()> {
         PrecisionArg::F32 => Precision::F32,
         PrecisionArg::F16 => Precision::F16,
     };
-    let mut engine_config = EngineConfig::new(mode).with_precision(precision).with_limits(Limits {
-        linear_min_mps: config.min_linear_mps,
-        linear_max_mps: config.max_linear_mps,
-        angular_max_rps: config.max_angular_rps,
-        ..Limits::default()
-    });
-    if config.confidence_threshold > 0.0 {
-        engine_config = engine_config.with_confidence(Confidence {
-            threshold: config.confidence_threshold,
-            min_linear_scale: config.confidence_min_linear_scale,
-        });
-    }
+    let engine_config = config.engine_config(mode, precision);
     let engine = Engine::load_path(&args.weights, engine_config)
         .with_context(|| format!("loading the weights {}", args.weights.display()))?;
     tracing::info!(

@@ -4,23 +4,19 @@
 //! a wall or the cap is reached, in-process and far faster than real time, on every core.
 //! `mmae eval paper` runs the paper's experiments and writes the report with its tables.
 
-mod driver;
 mod mcap_log;
-mod missing;
 mod paper;
-mod plot;
-mod runner;
-mod table;
-mod trial;
 
 use anyhow::{Context, Result, bail};
-use missing::{Missing, MissingIn};
 use mmae_engine::{Mode, Precision};
-use mmae_sim::{Pose, World};
-use runner::{Job, RunObserver, Unwatched, run_all_observed, total_ticks, trial_seed};
-use std::path::{Path, PathBuf};
-use table::Table;
-use trial::TrialRecord;
+use mmae_eval::paths::{default_weights, load_model};
+use mmae_eval::progress::Progress;
+use mmae_eval::shard::{self, Shard};
+use mmae_eval::table::Table;
+use mmae_eval::trial::{end_name, pose_text, trajectory_stride};
+use mmae_eval::{Job, Missing, MissingIn, RunObserver, Runner, StepLog, TrialRecord, Unwatched, run_jobs, trial_seed};
+use mmae_sim::World;
+use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
@@ -59,6 +55,24 @@ enum Sub {
     /// the paper's numbers beside them), results.json (every trial), plots/*.png and
     /// complex.poses; the tables are also printed.
     Paper(paper::Args),
+    /// Join the JSON of the shards of one run (`mmae eval --shard K/N --json`, or the
+    /// results.json of `mmae eval paper --shard K/N`) into the JSON of the whole run, the same
+    /// as one run on one machine gives. Every shard must be given once; shards of different
+    /// settings are refused. For `mmae eval paper` shards, give --out DIR to write the whole
+    /// report's results.json and README.md tables there.
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, clap::Args)]
+struct MergeArgs {
+    /// The shards' JSON files, in any order.
+    #[arg(required = true, value_name = "JSON")]
+    parts: Vec<PathBuf>,
+    /// Write the merged JSON to this file (for `mmae eval --json` shards) or, for the
+    /// results.json of `mmae eval paper` shards, this report folder (results.json, README.md)
+    /// [default: print the JSON].
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 /// How the model is run.
@@ -162,6 +176,16 @@ struct SingleArgs {
     /// Threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// How the trials are stepped: lockstep (all together, a tick at a time, the laser and the
+    /// robots on every core) or single (each thread runs whole trials one by one); the results
+    /// are the same bit for bit.
+    #[arg(long, value_enum, default_value = "lockstep")]
+    runner: Runner,
+    /// Run only shard K of N of the trials (the poses whose place in the list is K-1 modulo N),
+    /// so that a run spreads over several machines; `mmae eval merge` joins the shards' --json
+    /// into the run's. The trials keep their numbers and seeds.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
     /// Print one JSON object instead of the table (no progress bar).
     #[arg(long)]
     json: bool,
@@ -186,7 +210,20 @@ struct SingleArgs {
 pub fn run(args: Args) -> Result<()> {
     match args.paper {
         Some(Sub::Paper(a)) => paper::run(a),
+        Some(Sub::Merge(a)) => merge(a),
         None => run_single(args.single),
+    }
+}
+
+/// Gives the trial at `index` of a shard's jobs the log of its place in the whole run.
+struct Placed<'a> {
+    observer: &'a dyn RunObserver,
+    places: &'a [usize],
+}
+
+impl RunObserver for Placed<'_> {
+    fn trial<'s>(&'s self, index: usize, job: &Job<'_>) -> Result<Option<Box<dyn StepLog + 's>>> {
+        self.observer.trial(self.places[index], job)
     }
 }
 
@@ -216,14 +253,15 @@ fn run_single(args: SingleArgs) -> Result<()> {
     }
     let weights = match &args.weights {
         Some(path) => path.clone(),
-        None => find(Path::new(default_weights(mode)), "--weights FILE")?,
+        None => default_weights(mode)?,
     };
     let model = load_model(&weights)?;
     let stride = if args.out.is_some() { trajectory_stride(args.cap) } else { 0 };
-    let jobs: Vec<Job<'_>> = poses
+    let places = shard::places(poses.len(), args.shard);
+    let jobs: Vec<Job<'_>> = places
         .iter()
-        .enumerate()
-        .map(|(k, &start)| Job {
+        .map(|&k| (k, poses[k]))
+        .map(|(k, start)| Job {
             grid: &world.grid,
             model: &model,
             mode,
@@ -240,11 +278,8 @@ fn run_single(args: SingleArgs) -> Result<()> {
             trajectory_stride: stride,
         })
         .collect();
-    let bar = if args.json {
-        indicatif::ProgressBar::hidden()
-    } else {
-        crate::progress::bar(total_ticks(&jobs), "control steps")
-    };
+    let bar = if args.json { indicatif::ProgressBar::hidden() } else { crate::progress::bar(0, "control steps") };
+    let progress = Progress::new(bar, jobs.len(), mmae_eval::total_ticks(&jobs));
     // The run's settings, as --json prints them and every trial's log records them.
     let settings = serde_json::json!({
         "world": world.name,
@@ -265,13 +300,14 @@ fn run_single(args: SingleArgs) -> Result<()> {
         Some(logs) => logs,
         None => &Unwatched,
     };
-    let trials = run_all_observed(&jobs, args.threads, &bar, observer)?;
-    bar.finish_and_clear();
+    let placed = Placed { observer, places: &places };
+    let trials = run_jobs(&jobs, args.runner, args.threads, &progress, &placed)?;
+    progress.finish();
     let successes = trials.iter().filter(|t| t.success).count();
 
     if let Some(dir) = &args.out {
         let png = dir.join(format!("{}-{}.png", world.name, mode.name()));
-        plot::trajectories_png(&world.grid, &trials, &png)?;
+        mmae_eval::plot::trajectories_png(&world.grid, &trials, &png)?;
         if !args.json {
             println!("wrote {}", png.display());
         }
@@ -279,13 +315,19 @@ fn run_single(args: SingleArgs) -> Result<()> {
     if let Some(logs) = &logs
         && !args.json
     {
-        for k in 0..trials.len() {
+        for &k in &places {
             println!("wrote {}", logs.path(k).display());
         }
     }
     if args.json {
         let mut value = settings;
-        value["trials"] = trials.iter().map(TrialRecord::to_json).collect();
+        value["trials"] = match args.shard {
+            Some(shard) => {
+                value["shard"] = shard.to_json(poses.len());
+                shard::indexed_trials(places.iter().copied().zip(trials.iter().map(TrialRecord::to_json))).into()
+            }
+            None => trials.iter().map(TrialRecord::to_json).collect(),
+        };
         value["successes"] = successes.into();
         value["poses"] = trials.len().into();
         println!("{value}");
@@ -307,12 +349,12 @@ fn run_single(args: SingleArgs) -> Result<()> {
     let mut table =
         Table::new(["#", "pose", "time s", "end", "distance m", "mean speed m/s", "turn reversals/min", "success"])
             .left_aligned(2);
-    for (k, t) in trials.iter().enumerate() {
+    for (&k, t) in places.iter().zip(&trials) {
         table.row([
             (k + 1).to_string(),
             pose_text(&t.pose),
             format!("{:.1}", t.time_s),
-            trial::end_name(t.end).to_string(),
+            end_name(t.end).to_string(),
             format!("{:.1}", t.distance_m),
             format!("{:.3}", t.mean_speed_mps),
             format!("{:.1}", t.turn_reversals_per_min),
@@ -320,7 +362,36 @@ fn run_single(args: SingleArgs) -> Result<()> {
         ]);
     }
     print!("{}", table.to_markdown());
-    println!("successes: {successes} of {}", trials.len());
+    match args.shard {
+        Some(shard) => println!("successes: {successes} of {} (shard {shard} of {} trials)", trials.len(), poses.len()),
+        None => println!("successes: {successes} of {}", trials.len()),
+    }
+    Ok(())
+}
+
+fn merge(args: MergeArgs) -> Result<()> {
+    let parts: Vec<(String, serde_json::Value)> = args
+        .parts
+        .iter()
+        .map(|path| {
+            let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            let value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+            Ok((path.display().to_string(), value))
+        })
+        .collect::<Result<_>>()?;
+    let merged = shard::merge(&parts)?;
+    let Some(out) = &args.out else {
+        println!("{merged}");
+        return Ok(());
+    };
+    if merged.get("groups").is_some() {
+        let written = mmae_eval::paper::write_merged(&merged, out)?;
+        print!("{}", written.tables);
+        println!("\nwrote {} and {}", written.readme.display(), written.json.display());
+    } else {
+        std::fs::write(out, format!("{merged}\n")).with_context(|| format!("writing {}", out.display()))?;
+        println!("wrote {}", out.display());
+    }
     Ok(())
 }
 
@@ -346,56 +417,9 @@ fn check_trial_numbers(noise: f64, cap: f64) -> Result<()> {
     Ok(())
 }
 
-/// The weights a mode runs by default.
-fn default_weights(mode: Mode) -> &'static str {
-    match mode {
-        Mode::Zci | Mode::Pgci => "weights/shipped/mmae.mmae",
-        Mode::Smae => "weights/shipped/smae.mmae",
-    }
-}
-
-/// A default path, relative to the current folder or else to the workspace this tool was
-/// built in (so that it works from anywhere in a checkout).
-fn find(relative: &Path, instead: &str) -> Result<PathBuf> {
-    if relative.exists() {
-        return Ok(relative.to_path_buf());
-    }
-    let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap_or(Path::new("."));
-    let there = workspace.join(relative);
-    if there.exists() {
-        return Ok(there);
-    }
-    bail!("{} not found here or in {}: give {instead}", relative.display(), workspace.display())
-}
-
-fn load_model(path: &Path) -> Result<mmae_weights::Model> {
-    mmae_weights::load_path(path).with_context(|| format!("loading the weights {}", path.display()))
-}
-
-/// Ticks between kept trajectory points: every tick up to 20,000, fewer for longer trials.
-fn trajectory_stride(cap_s: f64) -> usize {
-    (driver::ticks_of(cap_s) / 20_000).max(1) as usize
-}
-
-/// `(x, y, theta°)` with the numbers as short as they go.
-fn pose_text(p: &Pose) -> String {
-    let n = |v: f64| {
-        let s = format!("{:.2}", v);
-        let s = s.trim_end_matches('0').trim_end_matches('.');
-        if s == "-0" { "0".to_string() } else { s.to_string() }
-    };
-    format!("({}, {}, {}°)", n(p.x), n(p.y), n(p.theta.to_degrees()))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn poses_read_short() {
-        assert_eq!(pose_text(&Pose::from_degrees(16.0, -14.8, 180.0)), "(16, -14.8, 180°)");
-        assert_eq!(pose_text(&Pose::from_degrees(-0.001, 0.5, -45.0)), "(0, 0.5, -45°)");
-    }
 
     #[test]
     fn the_policy_cannot_see_window_slots() {

@@ -13,10 +13,9 @@ use mmae_sim::Pose;
 use mmae_sim::trial::{TrialObserver, TrialStep};
 use serde_json::Value;
 
-use super::missing::Missing;
-use super::runner::{Job, RunObserver, StepLog};
-use super::trial::{TrialRecord, pose_json};
 use crate::viz::trial::{TrialFrame, TrialLog};
+use mmae_eval::trial::pose_json;
+use mmae_eval::{Job, Missing, RunObserver, StepLog, TrialRecord};
 
 /// How the logs' times read, for the metadata record `mmae.trial`.
 pub const TIME_BASE: &str = "log time = simulated time since the trial's start in nanoseconds (from the Unix epoch)";

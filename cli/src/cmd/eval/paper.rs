@@ -1,53 +1,12 @@
-//! `mmae eval paper`: the experiments of Sergeant et al. (ACRA 2015) with this project's
-//! simulator, engine and shipped models, written as a report beside the paper's numbers.
-//!
-//! The paper's numbers beside ours are its successes of 10 in the complex world (Table 2), its
-//! best result under laser noise (Table 3) and its successes of 6 missing-frame cases (Table 4);
-//! the complex world and its ten poses are described in `../shared/worlds/README.md`.
+//! `mmae eval paper`: the flags of the paper's experiments (run by [`mmae_eval::paper`]) and
+//! the printing of their tables.
 
-mod levers;
-mod report;
-
-use super::missing::{Missing, MissingIn};
-use super::runner::{Job, run_all, total_ticks, trial_seed};
-use super::trial::TrialRecord;
-use super::{PrecisionArg, find, load_model, trajectory_stride};
-use anyhow::{Context, Result, bail};
-use mmae_engine::Mode;
-use mmae_sim::trial::MissingFrames;
-use mmae_sim::{Pose, World};
-use mmae_weights::Model;
-use std::path::{Path, PathBuf};
-use std::time::Instant;
-
-/// Table 2: successes of 10 in the complex world, ZCI, PGCI, SMAE.
-const PAPER_COMPLEX: [usize; 3] = [3, 3, 6];
-/// Table 3: the best result of the noise experiment in the complex world, of 10.
-const PAPER_NOISE_BEST: usize = 7;
-/// Table 4: successes of the 6 missing-frame cases, ZCI, PGCI, SMAE.
-const PAPER_MISSING: [usize; 3] = [1, 3, 1];
-/// Table 3's noise levels, standard deviation in metres.
-const NOISE_SIGMAS_M: [f64; 4] = [0.01, 0.1, 0.5, 1.0];
-/// The simple worlds, built in.
-const SIMPLE_WORLDS: [&str; 3] = ["short", "long", "curved"];
-/// The short corridor's place in [`SIMPLE_WORLDS`]: the world of the long runs and the
-/// missing-frame cases.
-const SHORT: usize = 0;
-
-/// The report's sections.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Section {
-    /// Simple worlds from their start poses, and the long runs.
-    Simple,
-    /// The complex world from the paper's ten poses.
-    Complex,
-    /// Laser noise in the complex world and the short corridor.
-    Noise,
-    /// Missing frames in the short corridor.
-    Missing,
-    /// The levers beyond the paper's recipe, against it.
-    Levers,
-}
+use super::PrecisionArg;
+use anyhow::Result;
+use mmae_eval::Runner;
+use mmae_eval::paper::{PaperConfig, Section};
+use mmae_eval::shard::Shard;
+use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -97,384 +56,52 @@ pub struct Args {
     /// Threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     threads: usize,
-}
-
-/// A trained model and the mode it runs in: a column of the tables.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Controller {
-    Zci,
-    Pgci,
-    Smae,
-    /// The SMAE fine-tuned with whole frames dropped, in SMAE mode.
-    SmaeFrameDropout,
-}
-
-impl Controller {
-    /// The paper's three systems, in its order.
-    const PAPER: [Self; 3] = [Self::Zci, Self::Pgci, Self::Smae];
-    /// The three and the frame-dropout model.
-    const ALL: [Self; 4] = [Self::Zci, Self::Pgci, Self::Smae, Self::SmaeFrameDropout];
-
-    fn mode(self) -> Mode {
-        match self {
-            Self::Zci => Mode::Zci,
-            Self::Pgci => Mode::Pgci,
-            Self::Smae | Self::SmaeFrameDropout => Mode::Smae,
-        }
-    }
-
-    fn weights_file(self) -> &'static str {
-        match self {
-            Self::Zci | Self::Pgci => "mmae.mmae",
-            Self::Smae => "smae.mmae",
-            Self::SmaeFrameDropout => "smae-frame-dropout.mmae",
-        }
-    }
-
-    fn label(self) -> &'static str {
-        match self {
-            Self::SmaeFrameDropout => "SMAE frame-dropout",
-            c => c.mode().label(),
-        }
-    }
-
-    /// For file names and JSON.
-    fn key(self) -> &'static str {
-        match self {
-            Self::SmaeFrameDropout => "smae-frame-dropout",
-            c => c.mode().name(),
-        }
-    }
-}
-
-/// The loaded weights, one per file.
-struct Models {
-    dir: PathBuf,
-    mmae: Model,
-    smae: Model,
-    smae_frame_dropout: Model,
-}
-
-impl Models {
-    fn load(dir: &Path) -> Result<Self> {
-        let load = |c: Controller| load_model(&dir.join(c.weights_file()));
-        Ok(Self {
-            dir: dir.to_path_buf(),
-            mmae: load(Controller::Zci)?,
-            smae: load(Controller::Smae)?,
-            smae_frame_dropout: load(Controller::SmaeFrameDropout)?,
-        })
-    }
-
-    fn of(&self, c: Controller) -> &Model {
-        match c {
-            Controller::Zci | Controller::Pgci => &self.mmae,
-            Controller::Smae => &self.smae,
-            Controller::SmaeFrameDropout => &self.smae_frame_dropout,
-        }
-    }
-}
-
-/// One setting: a controller in a world under one condition, from a list of poses.
-#[derive(Debug, Clone)]
-struct Setting {
-    section: Section,
-    /// Index into the loaded worlds.
-    world: usize,
-    controller: Controller,
-    noise_sigma_m: f64,
-    missing: Missing,
-    dropout_policy: bool,
-    cap_s: f64,
-    poses: Vec<Pose>,
-    /// Whether the setting gets a trajectory plot.
-    plot: bool,
-    /// Set for the long runs.
-    long_run: bool,
-    /// Set for the levers: the model, confidence and dynamics the row runs.
-    lever: Option<levers::LeverRun>,
-}
-
-/// A setting's trials, in pose order.
-struct Group {
-    setting: Setting,
-    trials: Vec<TrialRecord>,
-}
-
-impl Group {
-    fn successes(&self) -> usize {
-        self.trials.iter().filter(|t| t.success).count()
-    }
-}
-
-/// All results, looked up by what they are.
-struct Results {
-    worlds: Vec<World>,
-    groups: Vec<Group>,
-}
-
-impl Results {
-    fn find(&self, f: impl Fn(&Setting) -> bool) -> Option<&Group> {
-        self.groups.iter().find(|g| f(&g.setting))
-    }
-
-    fn world_index(&self, name: &str) -> Option<usize> {
-        self.worlds.iter().position(|w| w.name == name)
-    }
+    /// How the trials are stepped: lockstep (all together, a tick at a time, on every core) or
+    /// single (each thread runs whole trials one by one); the results are the same bit for bit.
+    #[arg(long, value_enum, default_value = "lockstep")]
+    runner: Runner,
+    /// Run only shard K of N of the run's trials (every N-th of the list of all settings' trials,
+    /// from the K-th) and write only their results.json into --out; `mmae eval merge
+    /// DIR1/results.json DIR2/results.json ... --out DIR` joins the shards into the whole report.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let started = Instant::now();
-    if !(args.cap.is_finite() && args.cap > 0.0) {
-        bail!("--cap {}: must be a positive number of seconds", args.cap);
-    }
-    if !(args.long_run_hours.is_finite() && args.long_run_hours >= 0.0) {
-        bail!("--long-run-hours {}: must be >= 0", args.long_run_hours);
-    }
-    let weights_dir = match &args.weights_dir {
-        Some(d) => d.clone(),
-        None => find(Path::new("weights/shipped"), "--weights-dir DIR")?,
+    let config = PaperConfig {
+        out: args.out,
+        worlds: args.worlds,
+        weights_dir: args.weights_dir,
+        baseline_dir: args.baseline_dir,
+        levers_dir: args.levers_dir,
+        cap: args.cap,
+        long_run_hours: args.long_run_hours,
+        max_poses: args.max_poses,
+        sections: args.sections,
+        seed: args.seed,
+        precision: args.precision.precision(),
+        body: args.robot.body(),
+        threads: args.threads,
+        runner: args.runner,
+        shard: args.shard,
     };
-    let models = Models::load(&weights_dir)?;
-    let wants = |s: Section| args.sections.contains(&s);
-
-    let mut worlds: Vec<World> = SIMPLE_WORLDS.iter().map(|n| World::builtin(n).expect("built-in world")).collect();
-    let mut notes = Vec::new();
-    let complex_poses = if wants(Section::Complex) || wants(Section::Noise) || wants(Section::Levers) {
-        match complex_world(args.worlds.as_deref())? {
-            Ok((world, poses)) => {
-                worlds.push(world);
-                Some(poses)
-            }
-            Err(why) => {
-                eprintln!("{why}");
-                notes.push(why);
-                None
-            }
-        }
-    } else {
-        None
-    };
-    let mut settings = plan(&args, &worlds, complex_poses.as_deref());
-    let mut lever_models = levers::LeverModels::default();
-    if wants(Section::Levers) {
-        let baseline = match &args.baseline_dir {
-            Some(d) => d.clone(),
-            None => find(Path::new("weights/paper-recipe"), "--baseline-dir DIR")?,
-        };
-        let levers_dir = match &args.levers_dir {
-            Some(d) => d.clone(),
-            None => find(Path::new("trained/levers"), "--levers-dir DIR").unwrap_or_else(|_| "trained/levers".into()),
-        };
-        let dirs = levers::Dirs { baseline: &baseline, shipped: &weights_dir, levers: &levers_dir };
-        let complex = complex_poses.as_ref().map(|p| (worlds.len() - 1, limit_poses(&args, p)));
-        let base = Setting { section: Section::Levers, ..Setting::default_for(&args) };
-        settings.extend(levers::plan(&base, &worlds, complex, &dirs, &mut lever_models, &mut notes)?);
-    }
-    let jobs: Vec<Job<'_>> = settings
-        .iter()
-        .flat_map(|s| {
-            let stride = if s.plot { trajectory_stride(s.cap_s) } else { 0 };
-            let grid = &worlds[s.world].grid;
-            let model = match &s.lever {
-                Some(l) => &lever_models.models[l.model].model,
-                None => models.of(s.controller),
-            };
-            s.poses.iter().enumerate().map(move |(k, &start)| Job {
-                grid,
-                model,
-                mode: s.controller.mode(),
-                precision: args.precision.precision(),
-                confidence: s.lever.as_ref().and_then(|l| l.confidence),
-                missing: s.missing,
-                dropout_policy: s.dropout_policy,
-                noise_sigma_m: s.noise_sigma_m,
-                dynamics: s.lever.as_ref().is_some_and(|l| l.dynamics),
-                body: args.robot.body(),
-                cap_s: s.cap_s,
-                start,
-                seed: trial_seed(args.seed, k),
-                trajectory_stride: stride,
-            })
-        })
-        .collect();
-    eprintln!("{} trials in {} settings, {:.1} simulated hours at most", jobs.len(), settings.len(), {
-        total_ticks(&jobs) as f64 * 0.1 / 3600.0
-    });
-    let bar = crate::progress::bar(total_ticks(&jobs), "control steps");
-    let mut records = run_all(&jobs, args.threads, &bar)?.into_iter();
-    bar.finish_and_clear();
-    let groups: Vec<Group> = settings
-        .into_iter()
-        .map(|setting| {
-            let trials = records.by_ref().take(setting.poses.len()).collect();
-            Group { setting, trials }
-        })
-        .collect();
-    let results = Results { worlds, groups };
-
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let plots = report::write_plots(&results, &args.out)?;
-    if let Some(poses) = &complex_poses {
-        let path = args.out.join("complex.poses");
-        std::fs::write(&path, mmae_sim::poses::format(poses)).with_context(|| format!("writing {}", path.display()))?;
-    }
-    let json = report::results_json(&results, &args, &models.dir, &lever_models);
-    let json_path = args.out.join("results.json");
-    std::fs::write(&json_path, format!("{json:#}\n")).with_context(|| format!("writing {}", json_path.display()))?;
-    let tables = report::tables_markdown(&results, &notes);
-    let wall_s = started.elapsed().as_secs_f64();
-    let readme = report::report_markdown(&tables, &plots, &args, &models.dir, wall_s);
-    let readme_path = args.out.join("README.md");
-    std::fs::write(&readme_path, &readme).with_context(|| format!("writing {}", readme_path.display()))?;
-    print!("{tables}");
+    let report = mmae_eval::paper::run(&config, |plan| {
+        let shard = config.shard.map(|s| format!(" (shard {s})")).unwrap_or_default();
+        eprintln!(
+            "{} trials in {} settings{shard}, {:.1} simulated hours at most",
+            plan.trials,
+            plan.settings,
+            plan.simulated_hours()
+        );
+        crate::progress::bar(plan.ticks, "control steps")
+    })?;
+    print!("{}", report.tables);
     println!(
-        "\nwall time {wall_s:.0} s; wrote {}, {} and {} plots",
-        readme_path.display(),
-        json_path.display(),
-        plots.len()
+        "\nwall time {:.0} s; wrote {}, {} and {} plots",
+        report.wall_s,
+        report.readme.display(),
+        report.json.display(),
+        report.plots
     );
     Ok(())
-}
-
-/// Every setting of the sections asked for. The complex world, when there, is the last of
-/// `worlds`.
-fn plan(args: &Args, worlds: &[World], complex_poses: Option<&[Pose]>) -> Vec<Setting> {
-    let wants = |s: Section| args.sections.contains(&s);
-    let limit = |poses: &[Pose]| limit_poses(args, poses);
-    let complex = worlds.len() - 1;
-    let base = Setting::default_for(args);
-
-    let mut settings = Vec::new();
-    if wants(Section::Simple) {
-        for (w, world) in worlds.iter().enumerate().take(SIMPLE_WORLDS.len()) {
-            for c in Controller::PAPER {
-                settings.push(Setting {
-                    world: w,
-                    controller: c,
-                    poses: limit(&world.start_poses),
-                    plot: true,
-                    ..base.clone()
-                });
-            }
-        }
-        if args.long_run_hours > 0.0 {
-            for c in Controller::PAPER {
-                settings.push(Setting {
-                    controller: c,
-                    cap_s: args.long_run_hours * 3600.0,
-                    poses: limit(&worlds[SHORT].start_poses[..1]),
-                    plot: true,
-                    long_run: true,
-                    ..base.clone()
-                });
-            }
-        }
-    }
-    if let Some(poses) = complex_poses
-        && wants(Section::Complex)
-    {
-        for c in Controller::PAPER {
-            let s = Setting { section: Section::Complex, world: complex, controller: c, plot: true, ..base.clone() };
-            settings.push(Setting { poses: limit(poses), ..s });
-        }
-    }
-    if wants(Section::Noise) {
-        for sigma in NOISE_SIGMAS_M {
-            let mut places = vec![(SHORT, limit(&worlds[SHORT].start_poses), false)];
-            if let Some(poses) = complex_poses {
-                places.push((complex, limit(poses), true));
-            }
-            for (w, poses, plot) in places {
-                for c in Controller::PAPER {
-                    settings.push(Setting {
-                        section: Section::Noise,
-                        world: w,
-                        controller: c,
-                        noise_sigma_m: sigma,
-                        poses: poses.clone(),
-                        plot,
-                        ..base.clone()
-                    });
-                }
-            }
-        }
-    }
-    if wants(Section::Missing) {
-        for case in MissingFrames::PAPER_CASES {
-            for (missing_in, policy) in
-                [(MissingIn::Window, false), (MissingIn::Stream, false), (MissingIn::Stream, true)]
-            {
-                for c in Controller::ALL {
-                    settings.push(Setting {
-                        section: Section::Missing,
-                        controller: c,
-                        missing: Missing::case(case, missing_in),
-                        dropout_policy: policy,
-                        poses: limit(&worlds[SHORT].start_poses),
-                        ..base.clone()
-                    });
-                }
-            }
-        }
-    }
-
-    settings
-}
-
-/// The first `--max-poses` of `poses` (all of them for 0).
-fn limit_poses(args: &Args, poses: &[Pose]) -> Vec<Pose> {
-    let n = if args.max_poses == 0 { poses.len() } else { args.max_poses.min(poses.len()) };
-    poses[..n].to_vec()
-}
-
-impl Setting {
-    /// The SMAE in the short corridor, nothing missing, at the run's cap, no poses yet.
-    fn default_for(args: &Args) -> Self {
-        Self {
-            section: Section::Simple,
-            world: SHORT,
-            controller: Controller::Smae,
-            noise_sigma_m: 0.0,
-            missing: Missing::None,
-            dropout_policy: false,
-            cap_s: args.cap,
-            poses: Vec::new(),
-            plot: false,
-            long_run: false,
-            lever: None,
-        }
-    }
-}
-
-/// The complex world and its poses, or why it is not there.
-fn complex_world(dir: Option<&Path>) -> Result<std::result::Result<(World, Vec<Pose>), String>> {
-    let dir = match dir {
-        Some(d) => d.to_path_buf(),
-        None => match find(Path::new("../shared/worlds"), "--worlds DIR") {
-            Ok(d) => d,
-            Err(e) => return Ok(Err(format!("complex world skipped: {e}"))),
-        },
-    };
-    let yaml = dir.join("complex.yaml");
-    if !yaml.exists() {
-        return Ok(Err(format!("complex world skipped: {} is absent", yaml.display())));
-    }
-    let world = World::load(&yaml).with_context(|| format!("loading {}", yaml.display()))?;
-    let poses =
-        if world.start_poses.is_empty() { mmae_sim::poses::paper_complex_poses() } else { world.start_poses.clone() };
-    Ok(Ok((world, poses)))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_ten_poses_are_the_readmes() {
-        let poses = mmae_sim::poses::PAPER_COMPLEX_POSES;
-        assert_eq!(poses.len(), 10);
-        assert_eq!(poses[2], (16.0, -14.8, 180.0));
-        assert_eq!(PAPER_COMPLEX.iter().sum::<usize>(), 12);
-    }
 }

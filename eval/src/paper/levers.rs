@@ -9,9 +9,9 @@
 //! absent is skipped with a note.
 
 use super::{Controller, Group, Results, SHORT, Section, Setting};
-use crate::cmd::eval::load_model;
-use crate::cmd::eval::missing::{Missing, MissingIn};
-use crate::cmd::eval::table::Table;
+use crate::missing::{Missing, MissingIn};
+use crate::paths::load_model;
+use crate::table::Table;
 use anyhow::{Result, anyhow};
 use mmae_engine::calibrate::{confidence_distribution, percentile};
 use mmae_engine::{Confidence, Engine, EngineConfig};

@@ -117,6 +117,25 @@ impl Missing {
     }
 }
 
+impl Missing {
+    /// The setting a [`Missing::label`] names.
+    pub fn from_label(label: &str) -> Option<Self> {
+        if label == "none" {
+            return Some(Self::None);
+        }
+        if let Some(p) = label.strip_prefix("random ") {
+            return p.parse().ok().map(|probability| Self::Random { probability });
+        }
+        let (case, place) = label.split_once(' ')?;
+        let case = MissingFrames::PAPER_CASES.iter().copied().find(|c| *c == case)?;
+        match place {
+            "(window)" => Some(Self::case(case, MissingIn::Window)),
+            "(stream)" => Some(Self::case(case, MissingIn::Stream)),
+            _ => None,
+        }
+    }
+}
+
 /// The paper's words for a case: `oldest3` is "oldest 3", `newest` is "most recent".
 pub fn case_title(case: &str) -> String {
     let (base, three) = case.strip_suffix('3').map_or((case, false), |b| (b, true));
@@ -145,6 +164,9 @@ mod tests {
         );
         assert!(Missing::parse("random:2", MissingIn::Window).is_err());
         assert!(Missing::parse("sideways", MissingIn::Window).unwrap_err().contains("oldest3"));
+        for m in [w, s, Missing::None, Missing::Random { probability: 0.25 }] {
+            assert_eq!(Missing::from_label(&m.label()), Some(m));
+        }
     }
 
     #[test]

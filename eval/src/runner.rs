@@ -1,18 +1,18 @@
-//! Running many trials on every core, deterministically.
-//!
-//! Trials are independent and each has its own seed, so the results do not depend on how many
-//! threads run them or in which order; the longest trials start first so that the cores finish
-//! together. A [`RunObserver`] (the MCAP logs of `mmae eval --mcap`) watches each trial's steps
-//! and its result without changing them.
+//! The runners: every job of a run, each trial with its own seed, so the results do not depend on
+//! how many threads run them, in which order, or whether they run one by one
+//! ([`Runner::Single`]: each thread runs whole trials, the longest first so that the cores
+//! finish together) or all together ([`Runner::Lockstep`], see [`crate::lockstep`]). A
+//! [`RunObserver`] (the MCAP logs of `mmae eval --mcap`) watches each trial's steps and its
+//! result without changing them.
 
-use super::driver::{Driver, engine_config, ticks_of};
-use super::missing::Missing;
-use super::trial::TrialRecord;
+use crate::missing::Missing;
+use crate::policy::{Driver, ticks_of};
+use crate::progress::Progress;
+use crate::trial::TrialRecord;
 use anyhow::{Result, anyhow};
-use indicatif::ProgressBar;
 use mmae_engine::{Mode, Precision};
 use mmae_sim::robot::ActuatorDynamics;
-use mmae_sim::trial::{TrialConfig, TrialObserver, run_trial_observed};
+use mmae_sim::trial::{Policy, TrialConfig, TrialObserver, TrialRun};
 use mmae_sim::{Body, Grid, Pose};
 use mmae_weights::Model;
 use std::sync::Mutex;
@@ -62,15 +62,37 @@ pub fn trial_seed(seed: u64, index: usize) -> u64 {
     z ^ (z >> 31)
 }
 
+/// How the trials of a run are stepped; both give the same results, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum Runner {
+    /// Every trial of the run stepped together, one tick at a time, the laser and the
+    /// robots of the batch on every core; a trial leaves the batch when it ends.
+    #[default]
+    Lockstep,
+    /// Each thread runs whole trials one after another, the longest first.
+    Single,
+}
+
+impl Runner {
+    /// `lockstep` or `single`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Lockstep => "lockstep",
+            Self::Single => "single",
+        }
+    }
+}
+
 /// Watches the trials of a run: gives each trial its own [`StepLog`], or none.
 pub trait RunObserver: Sync {
-    /// The log of trial `index` (its job's place in the run's list), created on the thread that
-    /// runs it; `None` leaves the trial unwatched.
+    /// The log of trial `index` (its job's place in the run's list), created on a thread of the
+    /// runner; `None` leaves the trial unwatched.
     fn trial<'s>(&'s self, index: usize, job: &Job<'_>) -> Result<Option<Box<dyn StepLog + 's>>>;
 }
 
-/// Watches one trial: every step (as a [`TrialObserver`]), then its end.
-pub trait StepLog: TrialObserver {
+/// Watches one trial: every step (as a [`TrialObserver`]), then its end. It may move between
+/// the runner's threads.
+pub trait StepLog: TrialObserver + Send {
     /// The trial ended with the robot at `final_pose` and the result `record`.
     fn finish(self: Box<Self>, final_pose: &Pose, record: &TrialRecord) -> Result<()>;
 }
@@ -84,27 +106,33 @@ impl RunObserver for Unwatched {
     }
 }
 
-/// Runs one trial, counting its ticks on `progress`; `log`, if any, sees its steps and its end.
-pub fn run_job(job: &Job<'_>, progress: &ProgressBar, log: Option<Box<dyn StepLog + '_>>) -> Result<TrialRecord> {
-    let config = engine_config(job.mode, job.precision, job.confidence);
-    let mut driver = Driver::new(job.model, config, job.missing, job.dropout_policy, progress)
-        .map_err(|e| anyhow!("{} engine: {e}", job.mode.label()))?;
-    let mut trial = TrialConfig::new(job.start);
-    trial.cap_s = job.cap_s;
-    trial.noise_sigma_m = job.noise_sigma_m;
-    trial.missing = job.missing.sim_frames();
-    trial.seed = job.seed;
-    trial.trajectory_stride = job.trajectory_stride;
-    trial.robot.dynamics = job.dynamics.then(ActuatorDynamics::default);
-    trial.robot.body = job.body;
-    let mut log = log;
-    let observer: &mut dyn TrialObserver = match log.as_deref_mut() {
-        Some(log) => log,
-        None => &mut (),
-    };
-    let outcome = run_trial_observed(job.grid, &mut driver, &trial, observer);
-    // A trial that ended early still counts as its whole cap on the bar.
-    progress.inc(ticks_of(job.cap_s).saturating_sub(driver.reported()));
+impl Job<'_> {
+    /// The simulator's settings of this trial.
+    pub fn trial_config(&self) -> TrialConfig {
+        let mut trial = TrialConfig::new(self.start);
+        trial.cap_s = self.cap_s;
+        trial.noise_sigma_m = self.noise_sigma_m;
+        trial.missing = self.missing.sim_frames();
+        trial.seed = self.seed;
+        trial.trajectory_stride = self.trajectory_stride;
+        trial.robot.dynamics = self.dynamics.then(ActuatorDynamics::default);
+        trial.robot.body = self.body;
+        trial
+    }
+
+    /// The model under test as this trial's policy.
+    pub fn driver(&self) -> Result<Driver> {
+        Driver::new(self.model, self.mode, self.precision, self.confidence, self.missing, self.dropout_policy)
+            .map_err(|e| anyhow!("{} engine: {e}", self.mode.label()))
+    }
+}
+
+/// Control ticks between two progress updates (a shared bar is cheap, not free).
+pub(crate) const PROGRESS_EVERY: u64 = 100;
+
+/// The record of a trial that has ended, after telling its log.
+pub(crate) fn finish_trial(job: &Job<'_>, run: TrialRun, log: Option<Box<dyn StepLog + '_>>) -> Result<TrialRecord> {
+    let outcome = run.into_outcome();
     let final_pose = outcome.final_pose;
     let record = TrialRecord::from_outcome(job.start, outcome);
     if let Some(log) = log {
@@ -113,28 +141,64 @@ pub fn run_job(job: &Job<'_>, progress: &ProgressBar, log: Option<Box<dyn StepLo
     Ok(record)
 }
 
+/// Runs one trial, counting its ticks on `progress`; `log`, if any, sees its steps and its end.
+pub fn run_job(job: &Job<'_>, progress: &Progress, log: Option<Box<dyn StepLog + '_>>) -> Result<TrialRecord> {
+    let mut driver = job.driver()?;
+    let mut run = TrialRun::new(job.grid, &job.trial_config());
+    let mut log = log;
+    let mut reported = 0;
+    while !run.is_finished() {
+        run.sense(job.grid);
+        let command = driver.act(&run.observation());
+        let observer: &mut dyn TrialObserver = match log.as_deref_mut() {
+            Some(log) => log,
+            None => &mut (),
+        };
+        run.act(job.grid, command, observer);
+        if run.tick().is_multiple_of(PROGRESS_EVERY) {
+            progress.ticks(PROGRESS_EVERY);
+            reported += PROGRESS_EVERY;
+        }
+    }
+    // A trial that ended early still counts as its whole cap on the bar.
+    progress.ticks(ticks_of(job.cap_s).saturating_sub(reported));
+    progress.trial_done();
+    finish_trial(job, run, log)
+}
+
 /// Control ticks of all jobs at their caps: the length of the progress bar.
 pub fn total_ticks(jobs: &[Job<'_>]) -> u64 {
     jobs.iter().map(|j| ticks_of(j.cap_s)).sum()
 }
 
-/// Runs every job on `threads` threads (0: one per core); results in the order of `jobs`.
-pub fn run_all(jobs: &[Job<'_>], threads: usize, progress: &ProgressBar) -> Result<Vec<TrialRecord>> {
-    run_all_observed(jobs, threads, progress, &Unwatched)
-}
-
-/// As [`run_all`], each trial watched by the log `observer` gives it; the results are the same.
-pub fn run_all_observed(
+/// Runs every job with `runner` on `threads` threads (0: one per core); results in the order
+/// of `jobs`, each trial watched by the log `observer` gives it. The results are the same for
+/// every runner, thread count and observer.
+pub fn run_jobs(
     jobs: &[Job<'_>],
+    runner: Runner,
     threads: usize,
-    progress: &ProgressBar,
+    progress: &Progress,
     observer: &dyn RunObserver,
 ) -> Result<Vec<TrialRecord>> {
     let threads = match threads {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         n => n,
+    };
+    match runner {
+        Runner::Single => run_single(jobs, threads, progress, observer),
+        Runner::Lockstep => crate::lockstep::run(jobs, threads, progress, observer),
     }
-    .min(jobs.len().max(1));
+}
+
+/// [`Runner::Single`].
+fn run_single(
+    jobs: &[Job<'_>],
+    threads: usize,
+    progress: &Progress,
+    observer: &dyn RunObserver,
+) -> Result<Vec<TrialRecord>> {
+    let threads = threads.min(jobs.len().max(1));
     let mut order: Vec<usize> = (0..jobs.len()).collect();
     order.sort_by(|&a, &b| jobs[b].cap_s.total_cmp(&jobs[a].cap_s));
     let next = AtomicUsize::new(0);

@@ -1,15 +1,18 @@
 //! The report of `mmae eval paper`: markdown tables beside the paper's numbers, trajectory
 //! plots and every result as JSON.
 
+use super::Setting;
 use super::{
-    Args, Controller, Group, NOISE_SIGMAS_M, PAPER_COMPLEX, PAPER_MISSING, PAPER_NOISE_BEST, Results, SIMPLE_WORLDS,
-    Section,
+    Controller, Group, NOISE_SIGMAS_M, PAPER_COMPLEX, PAPER_MISSING, PAPER_NOISE_BEST, PaperConfig, Results,
+    SIMPLE_WORLDS, Section,
 };
-use crate::cmd::eval::missing::{Missing, MissingIn, case_title};
-use crate::cmd::eval::table::Table;
-use crate::cmd::eval::trial::{MIN_MEAN_SPEED_MPS, SUCCESS_AFTER_S, TrialRecord, pose_json};
-use crate::cmd::eval::{plot, pose_text};
-use anyhow::Result;
+use crate::missing::{Missing, MissingIn, case_title};
+use crate::plot;
+use crate::shard::{self, Shard};
+use crate::table::Table;
+use crate::trial::{MIN_MEAN_SPEED_MPS, SUCCESS_AFTER_S, TrialRecord, pose_json, pose_text};
+use anyhow::{Context, Result, anyhow};
+use mmae_sim::World;
 use mmae_sim::trial::MissingFrames;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -47,10 +50,10 @@ fn legend() -> String {
 }
 
 /// Every table of the report, as markdown.
-pub(super) fn tables_markdown(r: &Results, notes: &[String]) -> String {
+pub(super) fn tables_markdown(r: &Results) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "{}", legend());
-    for note in notes {
+    for note in &r.notes {
         let _ = writeln!(md, "Note: {note}.\n");
     }
     simple_tables(r, &mut md);
@@ -334,11 +337,11 @@ fn targets_table(r: &Results, md: &mut String) {
 }
 
 /// Draws the plotted settings; returns (title, file name under the report) of each.
-pub(super) fn write_plots(r: &Results, out: &Path) -> Result<Vec<(String, String)>> {
+pub(super) fn write_plots(r: &Results, worlds: &[World], out: &Path) -> Result<Vec<(String, String)>> {
     let mut written = Vec::new();
     for g in r.groups.iter().filter(|g| g.setting.plot) {
         let s = &g.setting;
-        let world = &r.worlds[s.world];
+        let world = &worlds[s.world];
         let (name, title) = match s.section {
             _ if s.long_run => {
                 (format!("long-run-{}", s.controller.key()), format!("long run, {}", s.controller.label()))
@@ -361,7 +364,7 @@ pub(super) fn write_plots(r: &Results, out: &Path) -> Result<Vec<(String, String
 pub(super) fn report_markdown(
     tables: &str,
     plots: &[(String, String)],
-    args: &Args,
+    args: &PaperConfig,
     weights: &Path,
     wall_s: f64,
 ) -> String {
@@ -379,8 +382,8 @@ pub(super) fn report_markdown(
         args.long_run_hours,
         if args.max_poses == 0 { "all".to_string() } else { args.max_poses.to_string() },
         args.seed,
-        args.precision.precision().name(),
-        args.robot.body(),
+        args.precision.name(),
+        args.body,
         weights.display(),
         wall_s,
         match args.threads {
@@ -403,7 +406,7 @@ pub(super) fn report_markdown(
 
 pub(super) fn results_json(
     r: &Results,
-    args: &Args,
+    args: &PaperConfig,
     weights: &Path,
     levers: &super::levers::LeverModels,
 ) -> serde_json::Value {
@@ -416,12 +419,12 @@ pub(super) fn results_json(
                 Some(l) => levers.models[l.model].path.display().to_string(),
                 None => weights.join(s.controller.weights_file()).display().to_string(),
             };
-            serde_json::json!({
+            let mut group = serde_json::json!({
                 "section": format!("{:?}", s.section).to_lowercase(),
                 "lever": s.lever.as_ref().map(|l| l.row.clone()),
                 "confidence_threshold": s.lever.as_ref().and_then(|l| l.confidence),
                 "dynamics": s.lever.as_ref().is_some_and(|l| l.dynamics),
-                "world": r.worlds[s.world].name,
+                "world": r.world_names[s.world],
                 "controller": s.controller.key(),
                 "mode": s.controller.mode().name(),
                 "weights": weights,
@@ -431,8 +434,16 @@ pub(super) fn results_json(
                 "cap_s": s.cap_s,
                 "long_run": s.long_run,
                 "successes": g.successes(),
-                "trials": g.trials.iter().map(TrialRecord::to_json).collect::<Vec<_>>(),
-            })
+            });
+            group["trials"] = match args.shard {
+                Some(_) => {
+                    group["trials_in_setting"] = s.poses.len().into();
+                    shard::indexed_trials(g.places.iter().copied().zip(g.trials.iter().map(TrialRecord::to_json)))
+                        .into()
+                }
+                None => g.trials.iter().map(TrialRecord::to_json).collect(),
+            };
+            group
         })
         .collect();
     let complex_poses: Vec<serde_json::Value> = r
@@ -440,14 +451,14 @@ pub(super) fn results_json(
         .and_then(|w| r.find(|s| s.world == w))
         .map(|g| g.setting.poses.iter().map(pose_json).collect())
         .unwrap_or_default();
-    serde_json::json!({
+    let mut json = serde_json::json!({
         "settings": {
             "cap_s": args.cap,
             "long_run_hours": args.long_run_hours,
             "max_poses": args.max_poses,
             "seed": args.seed,
-            "precision": args.precision.precision().name(),
-            "robot": args.robot.body().name,
+            "precision": args.precision.name(),
+            "robot": args.body.name,
             "weights_dir": weights.display().to_string(),
             "success_after_s": SUCCESS_AFTER_S,
             "min_mean_speed_mps": MIN_MEAN_SPEED_MPS,
@@ -458,14 +469,116 @@ pub(super) fn results_json(
             "missing_successes_of_6": {"zci": PAPER_MISSING[0], "pgci": PAPER_MISSING[1], "smae": PAPER_MISSING[2]},
         },
         "complex_poses": complex_poses,
+        "notes": r.notes,
         "groups": groups,
-    })
+    });
+    if let Some(shard) = args.shard {
+        json["shard"] = shard.to_json(r.groups.iter().map(|g| g.setting.poses.len()).sum());
+    }
+    json
+}
+
+/// The README of a shard's report folder.
+pub(super) fn shard_markdown(shard: Shard, trials: usize, of: usize, wall_s: f64) -> String {
+    format!(
+        "# Closed-loop evaluation, shard {shard}\n\n\
+         Written by `mmae eval paper --shard {shard}`: {trials} of the run's {of} trials in {wall_s:.0} s wall time. \
+         `results.json` holds them; `mmae eval merge` joins the results.json of all {} shards into the whole \
+         run's report with its tables.\n",
+        shard.count
+    )
+}
+
+/// The README of merged shards: the tables after a header naming the run's settings.
+pub(super) fn merged_markdown(tables: &str, merged: &serde_json::Value) -> String {
+    let s = &merged["settings"];
+    let mut md = String::new();
+    let _ = writeln!(md, "# Closed-loop evaluation\n");
+    let _ = writeln!(
+        md,
+        "Joined by `mmae eval merge` from the shards of one `mmae eval paper` run (cap {} s, long run {} h, \
+         poses per world {}, seed {}, precision {}, robot {}) with the weights in `{}`, after Sergeant et al., \
+         *Multimodal deep autoencoders for control of a mobile robot* (ACRA 2015). Every trial is deterministic; \
+         `results.json` holds them all (trajectory plots need a run on one machine).\n",
+        s["cap_s"],
+        s["long_run_hours"],
+        if s["max_poses"] == 0 { "all".to_string() } else { s["max_poses"].to_string() },
+        s["seed"],
+        s["precision"].as_str().unwrap_or("?"),
+        s["robot"].as_str().unwrap_or("?"),
+        s["weights_dir"].as_str().unwrap_or("?"),
+    );
+    md.push_str(tables);
+    md
+}
+
+/// The results a report's results.json holds (without trajectories), to draw its tables again.
+pub(super) fn results_of_json(v: &serde_json::Value) -> Result<Results> {
+    let groups_json = v["groups"].as_array().context("results.json: no groups")?;
+    let mut world_names: Vec<String> = Vec::new();
+    let mut groups = Vec::new();
+    for (k, g) in groups_json.iter().enumerate() {
+        let bad = |what: &str| anyhow!("results.json: groups[{k}].{what} is missing or unknown");
+        let text = |key: &str| g[key].as_str().ok_or_else(|| bad(key));
+        let number = |key: &str| g[key].as_f64().ok_or_else(|| bad(key));
+        let flag = |key: &str| g[key].as_bool().ok_or_else(|| bad(key));
+        let section = [Section::Simple, Section::Complex, Section::Noise, Section::Missing, Section::Levers]
+            .into_iter()
+            .find(|s| format!("{s:?}").to_lowercase() == text("section").unwrap_or(""))
+            .ok_or_else(|| bad("section"))?;
+        let controller = Controller::ALL
+            .into_iter()
+            .find(|c| c.key() == text("controller").unwrap_or(""))
+            .ok_or_else(|| bad("controller"))?;
+        let world_name = text("world")?;
+        let world = match world_names.iter().position(|w| w == world_name) {
+            Some(w) => w,
+            None => {
+                world_names.push(world_name.to_string());
+                world_names.len() - 1
+            }
+        };
+        let missing = Missing::from_label(text("missing")?).ok_or_else(|| bad("missing"))?;
+        let trials: Vec<TrialRecord> = g["trials"]
+            .as_array()
+            .ok_or_else(|| bad("trials"))?
+            .iter()
+            .map(TrialRecord::from_json)
+            .collect::<Result<_>>()
+            .with_context(|| format!("results.json: groups[{k}]"))?;
+        let lever = match g["lever"].as_str() {
+            Some(row) => Some(super::levers::LeverRun {
+                row: row.to_string(),
+                model: 0,
+                confidence: g["confidence_threshold"].as_f64().map(|t| t as f32),
+                dynamics: flag("dynamics")?,
+            }),
+            None => None,
+        };
+        let setting = Setting {
+            section,
+            world,
+            controller,
+            noise_sigma_m: number("noise_sigma_m")?,
+            missing,
+            dropout_policy: flag("dropout_policy")?,
+            cap_s: number("cap_s")?,
+            poses: trials.iter().map(|t| t.pose).collect(),
+            plot: false,
+            long_run: flag("long_run")?,
+            lever,
+        };
+        let places = (0..trials.len()).collect();
+        groups.push(Group { setting, trials, places });
+    }
+    let notes = v["notes"].as_array().map(|n| n.iter().filter_map(|s| s.as_str().map(String::from)).collect());
+    Ok(Results { world_names, groups, notes: notes.unwrap_or_default() })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cmd::eval::trial::is_success;
+    use crate::trial::is_success;
     use mmae_sim::Pose;
     use mmae_sim::trial::TrialEnd;
 

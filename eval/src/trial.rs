@@ -75,6 +75,28 @@ impl TrialRecord {
     }
 }
 
+impl TrialRecord {
+    /// A record as [`TrialRecord::to_json`] wrote it (without its trajectory).
+    pub fn from_json(v: &serde_json::Value) -> anyhow::Result<Self> {
+        let number = |key: &str| v[key].as_f64().ok_or_else(|| anyhow::anyhow!("trial {v}: no number {key}"));
+        let p = |k: usize| v["pose"][k].as_f64().ok_or_else(|| anyhow::anyhow!("trial {v}: pose [x, y, theta]"));
+        let end = [TrialEnd::Collision, TrialEnd::Cap, TrialEnd::StartInCollision]
+            .into_iter()
+            .find(|e| Some(end_name(*e)) == v["end"].as_str())
+            .ok_or_else(|| anyhow::anyhow!("trial {v}: unknown end"))?;
+        Ok(Self {
+            pose: Pose::from_degrees(p(0)?, p(1)?, p(2)?),
+            time_s: number("time_s")?,
+            end,
+            distance_m: number("distance_m")?,
+            mean_speed_mps: number("mean_speed_mps")?,
+            success: v["success"].as_bool().ok_or_else(|| anyhow::anyhow!("trial {v}: no success"))?,
+            turn_reversals_per_min: number("turn_reversals_per_min")?,
+            trajectory: Vec::new(),
+        })
+    }
+}
+
 /// `[x, y, theta_degrees]`, the heading rounded to 1e-9 degree so that 45 reads as 45.
 pub fn pose_json(p: &Pose) -> serde_json::Value {
     let deg = (p.theta.to_degrees() * 1e9).round() / 1e9;
@@ -90,9 +112,30 @@ pub fn end_name(end: TrialEnd) -> &'static str {
     }
 }
 
+/// Ticks between kept trajectory points: every tick up to 20,000, fewer for longer trials.
+pub fn trajectory_stride(cap_s: f64) -> usize {
+    (crate::policy::ticks_of(cap_s) / 20_000).max(1) as usize
+}
+
+/// `(x, y, theta°)` with the numbers as short as they go.
+pub fn pose_text(p: &Pose) -> String {
+    let n = |v: f64| {
+        let s = format!("{:.2}", v);
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        if s == "-0" { "0".to_string() } else { s.to_string() }
+    };
+    format!("({}, {}, {}°)", n(p.x), n(p.y), n(p.theta.to_degrees()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn poses_read_short() {
+        assert_eq!(pose_text(&Pose::from_degrees(16.0, -14.8, 180.0)), "(16, -14.8, 180°)");
+        assert_eq!(pose_text(&Pose::from_degrees(-0.001, 0.5, -45.0)), "(0, 0.5, -45°)");
+    }
 
     #[test]
     fn the_success_rule() {

@@ -1,6 +1,6 @@
 //! Trajectory pictures: every trial of one setting drawn over its map.
 
-use super::trial::TrialRecord;
+use crate::trial::TrialRecord;
 use anyhow::{Context, Result};
 use mmae_sim::Grid;
 use mmae_sim::render::{RenderOptions, Track, render_png};
