@@ -88,12 +88,12 @@ fn list(paths: &[PathBuf]) -> String {
 
 /// The folders [`path`] searches, in order (see the module's documentation).
 pub fn search_dirs() -> Vec<PathBuf> {
-    let mut dirs = Vec::with_capacity(3);
-    // Relative, so that errors show the path as the user would type it.
-    dirs.push(PathBuf::from(SHIPPED_DIR));
-    dirs.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("shipped"));
-    dirs.push(PathBuf::from(INSTALL_DIR));
-    dirs
+    // The first is relative, so that errors show the path as the user would type it.
+    std::vec![
+        PathBuf::from(SHIPPED_DIR),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("shipped"),
+        PathBuf::from(INSTALL_DIR),
+    ]
 }
 
 /// The first of `dirs` holding `model`'s file.
