@@ -1,25 +1,62 @@
 //! Lockstep trials: the trials of a run stepped together, one control tick at a time.
 //!
 //! Each tick has three phases over the batch of running trials: every trial takes its scan
-//! (the laser's ray casting, split over the cores), the policies answer (one policy per trial,
-//! split over the cores; the phase a batched engine takes over), and every robot moves (the
-//! kinematics and collision tests, split over the cores). A trial that ends leaves the batch
-//! and the next waiting trial joins it, so the batch holds at most [`MAX_BATCH`] trials (each
-//! with its own engine) and shrinks as the last ones finish. Every trial runs exactly the
-//! operations, in the same order, that [`crate::runner::run_job`] runs for it, so the results
-//! are the per-trial runner's bit for bit.
+//! (the laser's ray casting, split over the cores), the policies answer, and every robot moves
+//! (the kinematics and collision tests, split over the cores). Trials of the engine alone that
+//! share a model, mode, precision and confidence threshold share a [`BatchEngine`] per core,
+//! which reads each weight once per tick for all of its robots and gives each robot the
+//! command its own engine would, bit for bit; a trial through the controller core (the
+//! dropout policy) keeps its own core and engine. A trial that ends leaves the batch and the
+//! next waiting trial joins it, so the batch holds at most [`MAX_BATCH`] trials and shrinks as
+//! the last ones finish. Every trial runs exactly the operations, in the same order, that
+//! [`crate::runner::run_job`] runs for it, so the results are the per-trial runner's bit for
+//! bit.
 
-use crate::policy::{Driver, ticks_of};
+use crate::missing::Missing;
+use crate::policy::{Driver, Governor, engine_config, ticks_of};
 use crate::progress::Progress;
 use crate::runner::{Job, PROGRESS_EVERY, RunObserver, StepLog, finish_trial};
 use crate::trial::TrialRecord;
-use anyhow::Result;
+use anyhow::{Result, anyhow};
+use mmae_engine::{BEAMS, BatchEngine, FRAMES, Mode, Output, Precision};
 use mmae_sim::robot::VelocityCommand;
 use mmae_sim::trial::{Policy, TrialObserver, TrialRun};
+use std::time::Instant;
 
 /// The most trials stepped together: enough to keep every core busy, few enough that their
 /// engines' weight copies stay well within memory.
 pub const MAX_BATCH: usize = 64;
+
+/// Where a trial's commands come from.
+enum Brain {
+    /// Its own policy (the controller core with the dropout policy).
+    Own(Box<Driver>),
+    /// A robot of a shared batched engine: `pools[pool].engines[engine]`, window `robot`.
+    Batched { pool: usize, engine: usize, robot: usize },
+}
+
+/// The batched engines of one model, mode, precision and confidence: one per core.
+struct Pool {
+    /// The model's address: the same loaded model, not merely equal weights.
+    model: usize,
+    mode: Mode,
+    precision: Precision,
+    confidence: Option<u32>,
+    engines: Vec<BatchEngine>,
+    /// Free windows of each engine.
+    free: Vec<Vec<usize>>,
+}
+
+/// What the lockstep runner measured.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LockstepStats {
+    /// Robot steps run (trial ticks).
+    pub robot_steps: u64,
+    /// Robot steps of the engine alone through a batched engine.
+    pub batched_steps: u64,
+    /// Wall time of the batched engines' phase, seconds.
+    pub batched_engine_s: f64,
+}
 
 /// A running trial of the batch.
 struct Lane<'a, 's> {
@@ -27,8 +64,11 @@ struct Lane<'a, 's> {
     index: usize,
     job: &'a Job<'a>,
     run: TrialRun,
-    driver: Driver,
+    brain: Brain,
     log: Option<Box<dyn StepLog + 's>>,
+    /// The safety governor after a batched engine (`None`: off, or the trial's own policy
+    /// has it).
+    governor: Option<Governor>,
     /// This tick's command.
     command: VelocityCommand,
     /// Ticks counted on the progress bar.
@@ -42,41 +82,57 @@ pub fn run(
     progress: &Progress,
     observer: &dyn RunObserver,
 ) -> Result<Vec<TrialRecord>> {
-    run_batched(jobs, threads, MAX_BATCH, progress, observer)
+    Ok(run_batched(jobs, threads, MAX_BATCH, progress, observer)?.0)
 }
 
-/// As [`run`], with at most `max_batch` trials in the batch at once.
+/// As [`run`], with at most `max_batch` trials in the batch at once; also what it measured.
 pub fn run_batched<'a>(
     jobs: &'a [Job<'a>],
     threads: usize,
     max_batch: usize,
     progress: &Progress,
     observer: &dyn RunObserver,
-) -> Result<Vec<TrialRecord>> {
+) -> Result<(Vec<TrialRecord>, LockstepStats)> {
     let threads = threads.max(1);
+    let max_batch = max_batch.max(1);
+    let mut pools: Vec<Pool> = Vec::new();
+    let mut stats = LockstepStats::default();
     // The longest trials join first, so that the batch does not end with one long trial alone.
     let mut waiting: Vec<usize> = (0..jobs.len()).collect();
     waiting.sort_by(|&a, &b| jobs[a].cap_s.total_cmp(&jobs[b].cap_s).then(b.cmp(&a)));
     let mut results: Vec<Option<TrialRecord>> = (0..jobs.len()).map(|_| None).collect();
     let mut batch: Vec<Lane<'a, '_>> = Vec::new();
     loop {
-        while batch.len() < max_batch.max(1)
+        while batch.len() < max_batch
             && let Some(index) = waiting.pop()
         {
             let job = &jobs[index];
             let log = observer.trial(index, job)?;
             let run = TrialRun::new(job.grid, &job.trial_config());
-            let driver = job.driver()?;
-            batch.push(Lane { index, job, run, driver, log, command: VelocityCommand::STOP, reported: 0 });
+            let brain = if job.dropout_policy {
+                Brain::Own(Box::new(job.driver()?))
+            } else {
+                join_pool(&mut pools, job, threads, max_batch)?
+            };
+            let governor = (job.safety && matches!(brain, Brain::Batched { .. })).then(|| Governor::new(&job.body));
+            batch.push(Lane { index, job, run, brain, log, governor, command: VelocityCommand::STOP, reported: 0 });
         }
         // Retire the trials that ended (also those that start in a wall), keeping the order.
         let mut k = 0;
         while k < batch.len() {
             if batch[k].run.is_finished() {
                 let lane = batch.remove(k);
+                if let Brain::Batched { pool, engine, robot } = lane.brain {
+                    pools[pool].free[engine].push(robot);
+                }
                 progress.ticks(ticks_of(lane.job.cap_s).saturating_sub(lane.reported));
                 progress.trial_done();
-                results[lane.index] = Some(finish_trial(lane.job, lane.run, lane.log)?);
+                let limited = match (&lane.brain, &lane.governor) {
+                    (Brain::Own(driver), _) => driver.safety_limited_ticks(),
+                    (_, Some(governor)) => governor.limited_ticks(),
+                    (_, None) => 0,
+                };
+                results[lane.index] = Some(finish_trial(lane.job, lane.run, limited, lane.log)?);
             } else {
                 k += 1;
             }
@@ -88,8 +144,22 @@ pub fn run_batched<'a>(
             continue;
         }
         on_every_core(&mut batch, threads, |lane| lane.run.sense(lane.job.grid));
-        on_every_core(&mut batch, threads, |lane| lane.command = lane.driver.act(&lane.run.observation()));
         on_every_core(&mut batch, threads, |lane| {
+            if let Brain::Own(driver) = &mut lane.brain {
+                lane.command = driver.act(&lane.run.observation());
+            }
+        });
+        let started = Instant::now();
+        stats.batched_steps += step_pools(&mut pools, &mut batch, threads) as u64;
+        stats.batched_engine_s += started.elapsed().as_secs_f64();
+        stats.robot_steps += batch.len() as u64;
+        on_every_core(&mut batch, threads, |lane| {
+            if let Some(governor) = &mut lane.governor {
+                let scan = received(&lane.job.missing, &lane.run);
+                let (linear, angular) = (lane.command.linear_mps as f32, lane.command.angular_rps as f32);
+                let governed = governor.govern(scan.as_ref(), linear, angular);
+                lane.command = VelocityCommand::new(governed as f64, lane.command.angular_rps);
+            }
             let observer: &mut dyn TrialObserver = match lane.log.as_deref_mut() {
                 Some(log) => log,
                 None => &mut (),
@@ -105,7 +175,121 @@ pub fn run_batched<'a>(
         }
         progress.ticks(stepped);
     }
-    Ok(results.into_iter().map(|r| r.expect("every job ran")).collect())
+    Ok((results.into_iter().map(|r| r.expect("every job ran")).collect(), stats))
+}
+
+/// A window for `job` in the pool of its model and settings (made on first use, one engine
+/// per core), on the engine with the fewest robots.
+fn join_pool(pools: &mut Vec<Pool>, job: &Job<'_>, threads: usize, max_batch: usize) -> Result<Brain> {
+    let model = std::ptr::from_ref(job.model) as usize;
+    let confidence = job.confidence.map(f32::to_bits);
+    let pool = match pools.iter().position(|p| {
+        p.model == model && p.mode == job.mode && p.precision == job.precision && p.confidence == confidence
+    }) {
+        Some(p) => p,
+        None => {
+            let config = engine_config(job.mode, job.precision, job.confidence);
+            let engines = (0..threads)
+                .map(|_| BatchEngine::from_model(job.model, config, max_batch))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| anyhow!("{} engine: {e}", job.mode.label()))?;
+            let free = (0..threads).map(|_| (0..max_batch).rev().collect()).collect();
+            pools.push(Pool { model, mode: job.mode, precision: job.precision, confidence, engines, free });
+            pools.len() - 1
+        }
+    };
+    let p = &mut pools[pool];
+    let engine = (0..p.free.len()).max_by_key(|&e| p.free[e].len()).expect("an engine per core");
+    let robot = p.free[engine].pop().expect("a pool has a window for every trial of the batch");
+    p.engines[engine].reset(robot);
+    Ok(Brain::Batched { pool, engine, robot })
+}
+
+/// One batched engine's work of a tick: its robots' scans in, their commands out.
+struct Unit<'e> {
+    engine: &'e mut BatchEngine,
+    /// Lanes (places in the batch) and their robots, unmasked first, then masked.
+    lanes: Vec<usize>,
+    robots: Vec<usize>,
+    /// How many of `robots` step unmasked.
+    unmasked: usize,
+    masks: Vec<[bool; FRAMES]>,
+    /// The scans each robot receives (`None`: missing).
+    scans: Vec<Option<[f32; BEAMS]>>,
+    out: Vec<Output>,
+}
+
+/// Steps every batched engine for its lanes of `batch` (the engines split over the cores) and
+/// sets those lanes' commands; returns how many lanes it stepped.
+fn step_pools(pools: &mut [Pool], batch: &mut [Lane<'_, '_>], threads: usize) -> usize {
+    let mut units: Vec<Unit<'_>> = Vec::new();
+    let mut index: Vec<Vec<usize>> = Vec::new();
+    for (p, pool) in pools.iter_mut().enumerate() {
+        index.push(Vec::new());
+        for engine in pool.engines.iter_mut() {
+            index[p].push(units.len());
+            units.push(Unit {
+                engine,
+                lanes: Vec::new(),
+                robots: Vec::new(),
+                unmasked: 0,
+                masks: Vec::new(),
+                scans: Vec::new(),
+                out: Vec::new(),
+            });
+        }
+    }
+    // Unmasked lanes first, so that each engine steps them in one call and the masked in another.
+    for masked in [false, true] {
+        for (k, lane) in batch.iter().enumerate() {
+            let Brain::Batched { pool, engine, robot } = lane.brain else { continue };
+            let mask = lane.job.missing.window_mask();
+            if mask.is_some() != masked {
+                continue;
+            }
+            let unit = &mut units[index[pool][engine]];
+            unit.lanes.push(k);
+            unit.robots.push(robot);
+            unit.scans.push(received(&lane.job.missing, &lane.run));
+            match mask {
+                Some(mask) => unit.masks.push(mask),
+                None => unit.unmasked += 1,
+            }
+        }
+    }
+    units.retain(|u| !u.lanes.is_empty());
+    on_every_core(&mut units, threads, |unit| {
+        for (&robot, scan) in unit.robots.iter().zip(&unit.scans) {
+            match scan {
+                // A rejected scan enters as missing inside the engine; the simulator never
+                // produces one.
+                Some(ranges) => {
+                    let _ = unit.engine.push_scan(robot, ranges);
+                }
+                None => unit.engine.push_missing(robot),
+            }
+        }
+        unit.out.resize(unit.robots.len(), Output::default());
+        let (plain, masked) = unit.robots.split_at(unit.unmasked);
+        let (plain_out, masked_out) = unit.out.split_at_mut(unit.unmasked);
+        unit.engine.step(plain, plain_out);
+        if !masked.is_empty() {
+            unit.engine.step_masked(masked, &unit.masks, masked_out);
+        }
+    });
+    let mut stepped = 0;
+    for unit in &units {
+        for (&k, out) in unit.lanes.iter().zip(&unit.out) {
+            batch[k].command = VelocityCommand::new(out.linear_mps as f64, out.angular_rps as f64);
+            stepped += 1;
+        }
+    }
+    stepped
+}
+
+/// The scan a trial's controller receives this tick, as [`Driver`] takes it.
+fn received(missing: &Missing, run: &TrialRun) -> Option<[f32; BEAMS]> {
+    missing.received(run.tick(), run.observation().scan).copied()
 }
 
 /// Applies `f` to every lane, the lanes split into one contiguous part per thread.

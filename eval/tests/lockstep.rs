@@ -49,6 +49,8 @@ fn lockstep_trials_are_the_single_runners_bit_for_bit() {
                 noise_sigma_m: noise,
                 dynamics: k % 2 == 1,
                 body: if p == 0 { Body::P3DX } else { Body::STAGE },
+                // The governor after the batched engine and inside the controller core.
+                safety: (k + p) % 2 == 1,
                 // Caps of different lengths, so trials leave the batch at different ticks.
                 cap_s: 15.0 + 5.0 * ((k + p) % 3) as f64,
                 start,
@@ -62,8 +64,11 @@ fn lockstep_trials_are_the_single_runners_bit_for_bit() {
     let lockstep = run_jobs(&jobs, Runner::Lockstep, 2, &progress, &Unwatched).unwrap();
     same(&single, &lockstep);
     // A batch smaller than the run, refilled as trials end, on one and on three threads.
-    same(&single, &run_batched(&jobs, 1, 3, &progress, &Unwatched).unwrap());
-    same(&single, &run_batched(&jobs, 3, 5, &progress, &Unwatched).unwrap());
+    same(&single, &run_batched(&jobs, 1, 3, &progress, &Unwatched).unwrap().0);
+    let (records, stats) = run_batched(&jobs, 3, 5, &progress, &Unwatched).unwrap();
+    same(&single, &records);
+    // The engine-alone trials went through the batched engines, the dropout policy's not.
+    assert!(stats.batched_steps > 0 && stats.batched_steps < stats.robot_steps, "{stats:?}");
     // The mix is no trivial one: some trials collide, some reach their caps, under the policy
     // some stop.
     assert!(single.iter().any(|t| t.collided()) || single.iter().all(|t| !t.collided()));
