@@ -16,7 +16,7 @@ use crate::clock::Clock;
 use crate::core::{ControllerCore, TickResult};
 use crate::schedule::{ScheduleStats, ScheduledController};
 use iceoryx2::prelude::*;
-use mmae_daemon::{FixedText, Notifier};
+use mmae_daemon::{Every, FixedText, Notifier};
 use mmae_ipc::{
     LaserScan, LifecycleState, NodeStatus, Publisher, Services, Subscriber, VelocityCommand, create_node, node_names,
     open_cmd_vel, open_scan, open_status, status_flags,
@@ -91,7 +91,7 @@ pub struct Daemon<'p, C: Clock> {
     messages_in: u64,
     messages_out: u64,
     faults: u64,
-    last_status_ns: Option<u64>,
+    status_every: Every,
     /// Refusals already logged.
     logged_refusals: u64,
     /// A stop was published on the way out.
@@ -126,7 +126,7 @@ impl<'p, C: Clock> Daemon<'p, C> {
             messages_in: 0,
             messages_out: 0,
             faults: 0,
-            last_status_ns: None,
+            status_every: Every::new(STATUS_EVERY_NS),
             logged_refusals: 0,
             stopped: false,
         }
@@ -213,7 +213,7 @@ impl<'p, C: Clock> Daemon<'p, C> {
     pub fn housekeeping(&mut self) {
         let now = self.clock.now_ns();
         self.notifier.watchdog(now);
-        if self.last_status_ns.is_some_and(|t| now >= t && now - t < STATUS_EVERY_NS) {
+        if !self.status_every.is_due(now) {
             return;
         }
         self.publish_status(now, None, None);
@@ -291,7 +291,7 @@ impl<'p, C: Clock> Daemon<'p, C> {
         if self.ports.status.send(s).is_err() {
             self.faults += 1;
         }
-        self.last_status_ns = Some(now);
+        self.status_every.mark(now);
     }
 
     /// Publishes a deliberate stop (the zero command flagged STOP) and a final `Stopped` status

@@ -4,10 +4,13 @@
 //! around its loop; outside clients of the messages (`mmae-ipc`) do not need it: logging, the
 //! configuration file, the stop signal, the exit status, the systemd notifier of the loop
 //! ([`Notifier`]: watchdog pings and status lines without allocating, from one socket opened at
-//! start), and locking memory ([`realtime`]).
+//! start), the loops' timers ([`Period`], [`Every`]), and locking memory ([`realtime`]).
 #![deny(missing_docs)]
 
+pub mod period;
 pub mod realtime;
+
+pub use period::{Every, Period};
 
 use std::ffi::OsStr;
 use std::fmt::Write;
@@ -105,8 +108,8 @@ pub fn services(prefix: &str) -> Result<Services, ServicesError> {
 /// ```
 pub struct Notifier {
     target: Option<Target>,
-    last_watchdog_ns: Option<u64>,
-    last_status_ns: Option<u64>,
+    watchdog_every: Every,
+    status_every: Every,
     message: FixedText<{ Notifier::MESSAGE_CAPACITY }>,
     sent: u64,
     failures: u64,
@@ -142,8 +145,8 @@ impl Notifier {
     pub fn disabled() -> Self {
         Self {
             target: None,
-            last_watchdog_ns: None,
-            last_status_ns: None,
+            watchdog_every: Every::new(Self::WATCHDOG_EVERY_NS),
+            status_every: Every::new(Self::STATUS_EVERY_NS),
             message: FixedText::new(),
             sent: 0,
             failures: 0,
@@ -205,10 +208,9 @@ impl Notifier {
     /// last ping (or there was none, or the clock went back); call it on every pass of the loop.
     /// Whether a ping was sent.
     pub fn watchdog(&mut self, now_ns: u64) -> bool {
-        if self.target.is_none() || !due(self.last_watchdog_ns, now_ns, Self::WATCHDOG_EVERY_NS) {
+        if self.target.is_none() || !self.watchdog_every.take(now_ns) {
             return false;
         }
-        self.last_watchdog_ns = Some(now_ns);
         self.send(Self::WATCHDOG)
     }
 
@@ -221,10 +223,9 @@ impl Notifier {
     /// `STATUS=` and what `write` writes, formatted straight into the notifier's fixed buffer,
     /// and only when a status is due (as for [`status`](Self::status)). Whether it was sent.
     pub fn status_with(&mut self, now_ns: u64, write: impl FnOnce(&mut dyn Write) -> std::fmt::Result) -> bool {
-        if self.target.is_none() || !due(self.last_status_ns, now_ns, Self::STATUS_EVERY_NS) {
+        if self.target.is_none() || !self.status_every.take(now_ns) {
             return false;
         }
-        self.last_status_ns = Some(now_ns);
         self.compose(&[], write)
     }
 
@@ -274,14 +275,6 @@ impl Notifier {
             self.failures += 1;
         }
         ok
-    }
-}
-
-/// Whether `every_ns` has passed since `last_ns` (or there was none, or the clock went back).
-fn due(last_ns: Option<u64>, now_ns: u64, every_ns: u64) -> bool {
-    match last_ns {
-        None => true,
-        Some(last) => now_ns < last || now_ns - last >= every_ns,
     }
 }
 

@@ -33,6 +33,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use mmae_daemon::Every;
 use mmae_ipc::{Clock, NodeStatus, node_names, scan_flags};
 
 use super::config::LaserDriverConfig;
@@ -40,8 +41,8 @@ use super::outputs::Outputs;
 use super::port::{Connector, Port};
 use super::status::{Counters, Phase};
 use crate::backoff::Backoff;
-use crate::lms200::command::UNKNOWN_COMMAND_REPLY;
 use crate::lms200::command::EMULATOR_MARK;
+use crate::lms200::command::UNKNOWN_COMMAND_REPLY;
 use crate::lms200::scan::SCAN_COMMAND;
 use crate::lms200::telegram::{ADDRESS_TO_SCANNER, encode_telegram};
 use crate::lms200::{
@@ -147,7 +148,7 @@ pub struct LaserDriver<K: Connector, O: Outputs, C: Clock> {
     logged: Counters,
     status: NodeStatus,
     phase: Phase,
-    last_status_ns: u64,
+    status_every: Every,
     seq: u64,
     info: ScannerInfo,
     known_baud: Option<BaudRate>,
@@ -167,6 +168,7 @@ impl<K: Connector, O: Outputs, C: Clock> LaserDriver<K, O, C> {
         config.validate()?;
         let target = config.baud_rate()?;
         let now = clock.now_ns();
+        let status_every = Every::since(duration_ns(LaserDriverConfig::duration(config.status_period_s)), 0);
         let backoff = Backoff::new(
             LaserDriverConfig::duration(config.reconnect_initial_s),
             LaserDriverConfig::duration(config.reconnect_max_s),
@@ -184,7 +186,7 @@ impl<K: Connector, O: Outputs, C: Clock> LaserDriver<K, O, C> {
             logged: Counters::default(),
             status: NodeStatus::new(node_names::LASER_DRIVER, std::process::id(), now),
             phase: Phase::Starting,
-            last_status_ns: 0,
+            status_every,
             seq: 0,
             info: ScannerInfo::default(),
             known_baud: None,
@@ -587,8 +589,7 @@ impl<K: Connector, O: Outputs, C: Clock> LaserDriver<K, O, C> {
     /// The watchdog ping and, when due, the status report.
     fn housekeeping(&mut self, now_ns: u64) {
         self.outputs.heartbeat();
-        let period_ns = duration_ns(LaserDriverConfig::duration(self.config.status_period_s));
-        if now_ns.saturating_sub(self.last_status_ns) >= period_ns {
+        if self.status_every.is_due(now_ns) {
             self.publish_status(now_ns);
         }
     }
@@ -609,7 +610,7 @@ impl<K: Connector, O: Outputs, C: Clock> LaserDriver<K, O, C> {
         if self.outputs.status(&self.status, &summary).is_err() {
             self.counters.publish_errors += 1;
         }
-        self.last_status_ns = now_ns;
+        self.status_every.mark(now_ns);
     }
 
     /// Stops continuous output and returns the scanner to 9600 baud, best effort, then reports

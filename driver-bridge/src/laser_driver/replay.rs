@@ -11,8 +11,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use mmae_ipc::{Clock, LaserScan, NodeStatus, node_names, scan_flags, status_flags};
+use mmae_daemon::Every;
 use mmae_dataset::{DatasetReadError, DatasetReader, Header, SensorInfo};
+use mmae_ipc::{Clock, LaserScan, NodeStatus, node_names, scan_flags, status_flags};
 
 use super::outputs::Outputs;
 use super::status::{Counters, Phase};
@@ -25,10 +26,9 @@ pub struct Replay<O: Outputs, C: Clock> {
     clock: C,
     sleep: Box<dyn FnMut(Duration)>,
     stop: Arc<AtomicBool>,
-    status_period_ns: u64,
     counters: Counters,
     status: NodeStatus,
-    last_status_ns: u64,
+    status_every: Every,
     seq: u64,
 }
 
@@ -51,10 +51,9 @@ impl<O: Outputs, C: Clock> Replay<O, C> {
             clock,
             sleep,
             stop,
-            status_period_ns: status_period.as_nanos().min(u128::from(u64::MAX)) as u64,
             counters: Counters::default(),
             status: NodeStatus::new(node_names::LASER_DRIVER, std::process::id(), now),
-            last_status_ns: 0,
+            status_every: Every::since(status_period.as_nanos().min(u128::from(u64::MAX)) as u64, 0),
             seq: 0,
         }
     }
@@ -135,7 +134,7 @@ impl<O: Outputs, C: Clock> Replay<O, C> {
                 return true;
             }
             self.outputs.heartbeat();
-            if now.saturating_sub(self.last_status_ns) >= self.status_period_ns {
+            if self.status_every.is_due(now) {
                 self.publish_status(Phase::Streaming);
             }
             (self.sleep)(Duration::from_nanos(due_ns - now).min(Duration::from_millis(50)));
@@ -170,7 +169,7 @@ impl<O: Outputs, C: Clock> Replay<O, C> {
         if self.outputs.status(&self.status, &summary).is_err() {
             self.counters.publish_errors += 1;
         }
-        self.last_status_ns = now;
+        self.status_every.mark(now);
     }
 }
 

@@ -12,8 +12,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use iceoryx2::prelude::{Node, ipc};
+use mmae_daemon::{Every, Notifier, Period};
 use mmae_ipc::clock::Clock;
-use mmae_daemon::Notifier;
 use mmae_ipc::{
     ControlMode, GroundTruth, LaserScan, LifecycleState, NodeStatus, Odometry, Publisher, Services, Subscriber, Topic,
     VelocityCommand, cmd_flags, create_node, node_names, open_cmd_vel, open_cmd_vel_executed, open_ground_truth,
@@ -117,7 +117,6 @@ impl Ports {
 #[derive(Debug, Clone, Copy, Default)]
 struct Counters {
     cycles: u64,
-    missed_deadlines: u64,
     faults: u64,
     reconnects: u64,
     messages_in: u64,
@@ -159,11 +158,10 @@ pub struct Bridge<'p, C: Clock> {
     out: Vec<u8>,
     events: Vec<Event>,
     read_buf: [u8; 512],
-    period_ns: u64,
-    next_cycle_ns: u64,
+    cycle: Period,
     last_output_ns: u64,
-    last_status_ns: u64,
-    last_fault_log_ns: u64,
+    status_every: Every,
+    fault_log_every: Every,
     /// Mode of the newest command, carried into the executed commands.
     last_mode: u8,
     executed_seq: u64,
@@ -230,11 +228,10 @@ impl<'p, C: Clock> Bridge<'p, C> {
             out: Vec::with_capacity(256),
             events: Vec::with_capacity(16),
             read_buf: [0; 512],
-            period_ns: ns(config.period_s),
-            next_cycle_ns: now,
+            cycle: Period::new(ns(config.period_s), now),
             last_output_ns: now,
-            last_status_ns: 0,
-            last_fault_log_ns: 0,
+            status_every: Every::since(STATUS_PERIOD_NS, 0),
+            fault_log_every: Every::since(1_000_000_000, 0),
             last_mode: ControlMode::External as u8,
             executed_seq: 0,
             sim: config.sim_laser.then(SimLaser::new),
@@ -299,7 +296,7 @@ impl<'p, C: Clock> Bridge<'p, C> {
         self.drive(now, new_command);
         self.check_sim_laser(now);
         self.flush();
-        if now.saturating_sub(self.last_status_ns) >= STATUS_PERIOD_NS {
+        if self.status_every.is_due(now) {
             self.publish_status(now, None);
         }
     }
@@ -387,9 +384,8 @@ impl<'p, C: Clock> Bridge<'p, C> {
 
     fn log_fault(&mut self, now: u64, message: std::fmt::Arguments<'_>) {
         self.counters.faults += 1;
-        if now.saturating_sub(self.last_fault_log_ns) >= 1_000_000_000 {
+        if self.fault_log_every.take(now) {
             tracing::warn!("{message}");
-            self.last_fault_log_ns = now;
         } else {
             tracing::debug!("{message}");
         }
@@ -670,14 +666,9 @@ impl<'p, C: Clock> Bridge<'p, C> {
             }
         }
         self.decision = decision;
-        let due = now >= self.next_cycle_ns;
+        let due = self.cycle.poll(now);
         if due {
             self.counters.cycles += 1;
-            self.next_cycle_ns += self.period_ns;
-            while self.next_cycle_ns <= now {
-                self.next_cycle_ns += self.period_ns;
-                self.counters.missed_deadlines += 1;
-            }
         }
         // At most every 250 ms, from a fixed message on the socket opened at start.
         self.notifier.watchdog(now);
@@ -686,7 +677,7 @@ impl<'p, C: Clock> Bridge<'p, C> {
         }
         if new_command {
             // Send with the commands when they come; the cycle covers the gaps.
-            self.next_cycle_ns = now + self.period_ns;
+            self.cycle.restart(now);
         }
         if !self.conn.is_open() {
             self.limiter.reset();
@@ -746,7 +737,7 @@ impl<'p, C: Clock> Bridge<'p, C> {
         s.stamp_ns = now;
         s.seq += 1;
         s.cycles = c.cycles;
-        s.missed_deadlines = c.missed_deadlines;
+        s.missed_deadlines = self.cycle.overruns();
         s.faults = c.faults;
         s.reconnects = c.reconnects;
         s.dropped_bytes = self.conn.parser_stats().dropped_bytes;
@@ -778,7 +769,7 @@ impl<'p, C: Clock> Bridge<'p, C> {
             self.counters.faults += 1;
             tracing::debug!("publishing status: {e}");
         }
-        self.last_status_ns = now;
+        self.status_every.mark(now);
         // Formatted into the notifier's fixed buffer, nothing allocated.
         let mut notifier = std::mem::replace(&mut self.notifier, Notifier::disabled());
         notifier.status_with(now, |w| write!(w, "{}", Summary(self)));
