@@ -157,6 +157,19 @@ impl SafetyGovernor {
         }
     }
 
+    /// Takes the ranges of an LMS200-shaped sweep (181 beams from -90 degrees, 1 degree apart) in
+    /// metres; a range at or beyond `range_max_m`, negative or not finite is no return.
+    pub fn observe_ranges(&mut self, ranges_m: &[f32; LaserScan::BEAMS], range_max_m: f32) {
+        self.count = 0;
+        for (i, &r) in ranges_m.iter().enumerate() {
+            if r.is_finite() && r >= 0.0 && r < range_max_m {
+                let a = LaserScan::LMS200_ANGLE_MIN_RAD + i as f32 * LaserScan::LMS200_ANGLE_INCREMENT_RAD;
+                self.points[self.count] = [self.config.laser_ahead_m + r * a.cos(), r * a.sin()];
+                self.count += 1;
+            }
+        }
+    }
+
     /// Takes returns given directly in the robot's frame (at most [`LaserScan::BEAMS`]).
     pub fn observe_points(&mut self, points: &[[f32; 2]]) {
         self.count = points.len().min(LaserScan::BEAMS);

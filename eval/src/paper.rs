@@ -320,6 +320,7 @@ pub fn run(args: &PaperConfig, start: impl FnOnce(&PlanSummary) -> ProgressBar) 
                 noise_sigma_m: s.noise_sigma_m,
                 dynamics: s.lever.as_ref().is_some_and(|l| l.dynamics),
                 body: args.body,
+                safety: false,
                 cap_s: s.cap_s,
                 start,
                 seed: trial_seed(args.seed, k),

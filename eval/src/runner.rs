@@ -42,6 +42,8 @@ pub struct Job<'a> {
     pub dynamics: bool,
     /// The robot's footprint and laser mounting.
     pub body: Body,
+    /// Run the controller's safety governor (with this body's footprint) after the network.
+    pub safety: bool,
     /// Simulated time after which the trial stops, in seconds.
     pub cap_s: f64,
     /// Start pose.
@@ -122,7 +124,8 @@ impl Job<'_> {
 
     /// The model under test as this trial's policy.
     pub fn driver(&self) -> Result<Driver> {
-        Driver::new(self.model, self.mode, self.precision, self.confidence, self.missing, self.dropout_policy)
+        let safety = self.safety.then_some(&self.body);
+        Driver::new(self.model, self.mode, self.precision, self.confidence, self.missing, self.dropout_policy, safety)
             .map_err(|e| anyhow!("{} engine: {e}", self.mode.label()))
     }
 }
@@ -130,11 +133,17 @@ impl Job<'_> {
 /// Control ticks between two progress updates (a shared bar is cheap, not free).
 pub(crate) const PROGRESS_EVERY: u64 = 100;
 
-/// The record of a trial that has ended, after telling its log.
-pub(crate) fn finish_trial(job: &Job<'_>, run: TrialRun, log: Option<Box<dyn StepLog + '_>>) -> Result<TrialRecord> {
+/// The record of a trial that has ended (its safety governor lowered the speed at
+/// `safety_limited_ticks` ticks), after telling its log.
+pub(crate) fn finish_trial(
+    job: &Job<'_>,
+    run: TrialRun,
+    safety_limited_ticks: u64,
+    log: Option<Box<dyn StepLog + '_>>,
+) -> Result<TrialRecord> {
     let outcome = run.into_outcome();
     let final_pose = outcome.final_pose;
-    let record = TrialRecord::from_outcome(job.start, outcome);
+    let record = TrialRecord { safety_limited_ticks, ..TrialRecord::from_outcome(job.start, outcome) };
     if let Some(log) = log {
         log.finish(&final_pose, &record)?;
     }
@@ -163,7 +172,7 @@ pub fn run_job(job: &Job<'_>, progress: &Progress, log: Option<Box<dyn StepLog +
     // A trial that ended early still counts as its whole cap on the bar.
     progress.ticks(ticks_of(job.cap_s).saturating_sub(reported));
     progress.trial_done();
-    finish_trial(job, run, log)
+    finish_trial(job, run, driver.safety_limited_ticks(), log)
 }
 
 /// Control ticks of all jobs at their caps: the length of the progress bar.

@@ -37,6 +37,8 @@ pub struct TrialRecord {
     pub turn_reversals_per_min: f64,
     /// The path, thinned (empty when not kept).
     pub trajectory: Vec<TrajectoryPoint>,
+    /// Control ticks whose linear velocity the safety governor lowered (0 when it was off).
+    pub safety_limited_ticks: u64,
 }
 
 impl TrialRecord {
@@ -52,7 +54,13 @@ impl TrialRecord {
             success: is_success(outcome.time_s, mean_speed_mps),
             turn_reversals_per_min: outcome.turn_reversals_per_min(),
             trajectory: outcome.trajectory,
+            safety_limited_ticks: 0,
         }
+    }
+
+    /// Control ticks the trial lasted.
+    pub fn ticks(&self) -> u64 {
+        (self.time_s / mmae_sim::robot::CONTROL_PERIOD_S).round() as u64
     }
 
     /// Whether it ended touching a wall (at the start or later).
@@ -71,6 +79,7 @@ impl TrialRecord {
             "mean_speed_mps": self.mean_speed_mps,
             "success": self.success,
             "turn_reversals_per_min": self.turn_reversals_per_min,
+            "safety_limited_ticks": self.safety_limited_ticks,
         })
     }
 }
@@ -93,6 +102,8 @@ impl TrialRecord {
             success: v["success"].as_bool().ok_or_else(|| anyhow::anyhow!("trial {v}: no success"))?,
             turn_reversals_per_min: number("turn_reversals_per_min")?,
             trajectory: Vec::new(),
+            // Absent from results written before the governor existed: it was off.
+            safety_limited_ticks: v["safety_limited_ticks"].as_u64().unwrap_or(0),
         })
     }
 }

@@ -152,6 +152,11 @@ struct SingleArgs {
     /// missing scans, resumes after five fresh ones); off runs the engine alone, as the paper.
     #[arg(long, value_enum, default_value = "off")]
     dropout_policy: OnOff,
+    /// Run the controller's safety governor after the network (with the --robot body's
+    /// footprint): it lowers the speed so that the robot could stop before the nearest laser
+    /// return in its path. Off, as the paper ran; the share of ticks it limited is reported.
+    #[arg(long, value_enum, default_value = "off")]
+    safety: OnOff,
     /// Simulate the P3-DX's actuator dynamics in the trials: the firmware's accelerations
     /// (0.3 m/s², 100 °/s²) and one tick of command latency, as on the real robot, where a
     /// controller that flips its turns zig-zags.
@@ -272,6 +277,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
             noise_sigma_m: args.noise,
             dynamics: args.dynamics,
             body: args.robot.body(),
+            safety: args.safety == OnOff::On,
             cap_s: args.cap,
             start,
             seed: trial_seed(args.seed, k),
@@ -292,6 +298,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
         "robot": args.robot.body().name,
         "missing": missing.label(),
         "dropout_policy": dropout_policy,
+        "safety": args.safety == OnOff::On,
         "cap_s": args.cap,
         "seed": args.seed,
     });
@@ -304,6 +311,9 @@ fn run_single(args: SingleArgs) -> Result<()> {
     let trials = run_jobs(&jobs, args.runner, args.threads, &progress, &placed)?;
     progress.finish();
     let successes = trials.iter().filter(|t| t.success).count();
+    let ticks: u64 = trials.iter().map(TrialRecord::ticks).sum();
+    let limited: u64 = trials.iter().map(|t| t.safety_limited_ticks).sum();
+    let limited_share = if ticks == 0 { 0.0 } else { limited as f64 / ticks as f64 };
 
     if let Some(dir) = &args.out {
         let png = dir.join(format!("{}-{}.png", world.name, mode.name()));
@@ -330,11 +340,13 @@ fn run_single(args: SingleArgs) -> Result<()> {
         };
         value["successes"] = successes.into();
         value["poses"] = trials.len().into();
+        value["collisions"] = trials.iter().filter(|t| t.collided()).count().into();
+        value["safety_limited_share"] = limited_share.into();
         println!("{value}");
         return Ok(());
     }
     println!(
-        "{} in {}, robot {}, {} ({}), noise {} m, missing {}, {}{}, cap {} s",
+        "{} in {}, robot {}, {} ({}), noise {} m, missing {}, {}{}{}, cap {} s",
         mode.label(),
         world.name,
         args.robot.body(),
@@ -344,6 +356,7 @@ fn run_single(args: SingleArgs) -> Result<()> {
         missing.label(),
         if dropout_policy { "controller core with the dropout policy" } else { "engine alone" },
         if args.dynamics { ", actuator dynamics" } else { "" },
+        if args.safety == OnOff::On { ", safety governor" } else { "" },
         args.cap
     );
     let mut table =
@@ -365,6 +378,9 @@ fn run_single(args: SingleArgs) -> Result<()> {
     match args.shard {
         Some(shard) => println!("successes: {successes} of {} (shard {shard} of {} trials)", trials.len(), poses.len()),
         None => println!("successes: {successes} of {}", trials.len()),
+    }
+    if args.safety == OnOff::On {
+        println!("the safety governor lowered the speed at {:.1} % of the control ticks", 100.0 * limited_share);
     }
     Ok(())
 }

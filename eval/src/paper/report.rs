@@ -592,6 +592,7 @@ mod tests {
             success: is_success(time_s, speed),
             turn_reversals_per_min: 0.0,
             trajectory: Vec::new(),
+            safety_limited_ticks: 0,
         }
     }
 
