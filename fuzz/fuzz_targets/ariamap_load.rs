@@ -42,7 +42,9 @@ fn extent(map: &ariamap::AriaMap) -> Option<f64> {
     for p in all {
         (lo, hi) = (lo.min(p), hi.max(p));
     }
-    let size = hi - lo;
+    // Each point is drawn as a square of the map's own resolution, which may be far larger
+    // than the spread of the points (a one-point map of `Resolution: 225225` is 225 m wide).
+    let size = hi - lo + DVec2::splat(map.resolution_m.unwrap_or(0.0));
     let side = size.x.max(size.y);
     side.is_finite().then_some(side)
 }
