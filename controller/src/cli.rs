@@ -3,6 +3,7 @@
 //! go missing. The binary `mmae-controller` is [`main`]; `mmae demo` runs the same code in a
 //! process of its own through [`main_from`].
 
+use crate::args::{ModeArg, PrecisionArg};
 use crate::clock::MonotonicClock;
 use crate::config::ControllerConfig;
 use crate::core::ControllerCore;
@@ -10,27 +11,9 @@ use crate::daemon::{Daemon, Ports};
 use anyhow::{Context, Result};
 use clap::Parser;
 use iceoryx2::prelude::*;
-use mmae_engine::{Engine, Mode, Precision};
 use mmae_daemon::Notifier;
+use mmae_engine::Engine;
 use std::path::PathBuf;
-
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-enum ModeArg {
-    /// MMAE with zero command input.
-    Zci,
-    /// MMAE with the previously generated commands fed back.
-    Pgci,
-    /// Sensor-only autoencoder.
-    Smae,
-}
-
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-enum PrecisionArg {
-    /// 32-bit weights.
-    F32,
-    /// 16-bit weights (half the memory traffic; commands within 1e-3 of f32).
-    F16,
-}
 
 /// Runs a trained multimodal deep autoencoder on the laser scans and publishes velocity
 /// commands, a step per frame about 100 ms apart: a fresh scan steps the network as soon as it
@@ -112,15 +95,8 @@ fn run(args: Args) -> Result<()> {
     // SIGTERM and SIGINT only raise a flag; the loop publishes a stop and exits.
     let terminate = mmae_daemon::stop_on_signals()?;
 
-    let mode = match args.mode {
-        ModeArg::Zci => Mode::Zci,
-        ModeArg::Pgci => Mode::Pgci,
-        ModeArg::Smae => Mode::Smae,
-    };
-    let precision = match args.precision {
-        PrecisionArg::F32 => Precision::F32,
-        PrecisionArg::F16 => Precision::F16,
-    };
+    let mode = args.mode.mode();
+    let precision = args.precision.precision();
     let engine_config = config.engine_config(mode, precision);
     let engine = Engine::load_path(&args.weights, engine_config)
         .with_context(|| format!("loading the weights {}", args.weights.display()))?;

@@ -16,6 +16,7 @@
 //! - [`cli`]: the `mmae-controller` command line.
 #![deny(missing_docs)]
 
+pub mod args;
 pub mod cli;
 pub mod clock;
 pub mod config;

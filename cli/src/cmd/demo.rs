@@ -8,6 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
+use mmae_controller::args::ModeArg;
 use mmae_ipc::{Services, VelocityCommand, cmd_flags, open_cmd_vel};
 use mmae_sim::render::{RenderOptions, Track, render_png};
 use mmae_sim::trajectory::TrajectoryPoint;
@@ -15,26 +16,6 @@ use mmae_sim::{Grid, World};
 
 use super::demo_watch::{Seen, TopicWatch, Watch};
 use crate::stack::{LmsBaud, LmsOutput, Programs, SimulatorStack, Stack, StackOptions};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum ModeArg {
-    /// MMAE with zero command input.
-    Zci,
-    /// MMAE with the previously generated commands fed back.
-    Pgci,
-    /// Sensor-only autoencoder.
-    Smae,
-}
-
-impl ModeArg {
-    fn name(self) -> &'static str {
-        match self {
-            ModeArg::Zci => "zci",
-            ModeArg::Pgci => "pgci",
-            ModeArg::Smae => "smae",
-        }
-    }
-}
 
 /// Runs the whole stack against the emulator: `mmae emulate` (the world, an emulated P3-DX and
 /// LMS200 on ptys), the laser driver, the controller and the motor bridge, each a process of
