@@ -23,6 +23,10 @@ enum What {
     /// Run the whole stack against the emulator and measure the controller's period jitter and
     /// its scan-to-command latency on the real clock.
     Stack(super::bench_stack::BenchStackArgs),
+    /// Run the same closed-loop trials (the complex world and the simple worlds, 600 s) with the
+    /// per-trial runner (f32) and in lockstep with the batched engine, and print both wall
+    /// times, the speedup and whether the trials agree bit for bit.
+    Eval(super::bench_eval::BenchEvalArgs),
     /// Time one PCD update of each RBM and one fine-tuning step of each autoencoder at the
     /// paper's sizes (minibatch 100), as medians over repeated runs.
     Train {
@@ -55,6 +59,7 @@ pub fn run(args: Args) -> Result<()> {
     let (repeats, threads, json) = match args.what {
         What::Engine(a) => return super::bench_engine::run(a),
         What::Stack(a) => return super::bench_stack::run(a),
+        What::Eval(a) => return super::bench_eval::run(a),
         What::Train { repeats, threads, json } => (repeats, threads, json),
     };
     let config = TrainConfig::default();

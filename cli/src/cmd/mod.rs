@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod bench_engine;
+pub mod bench_eval;
 pub mod bench_stack;
 pub mod calibrate;
 pub mod demo;
