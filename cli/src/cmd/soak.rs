@@ -362,20 +362,19 @@ impl Soak {
         }
     }
 
-    /// Brings every daemon back and clears every emulator fault, after a failed recovery.
+    /// After a failed recovery: clears every emulator fault and restarts every daemon (kill -9,
+    /// start), so one stuck daemon does not fail every later fault too; then waits for the
+    /// stack to drive.
     fn heal(&mut self) -> Result<()> {
+        self.emulator("fault lms clear")?;
+        self.emulator("fault arcos clear")?;
         for role in mmae_stack::Role::DAEMONS {
             if let Some(d) = self.stack.daemon_mut(role) {
-                if d.is_paused() {
-                    d.resume();
-                }
-                if !d.is_started() || d.exited().is_some() {
-                    d.restart()?;
-                }
+                d.restart()?;
             }
         }
-        self.emulator("fault lms clear")?;
-        self.emulator("fault arcos clear")
+        self.wait_driving(Duration::from_secs(30));
+        Ok(())
     }
 
     /// Injects one fault, measures the stop, clears it and checks the recovery.
