@@ -83,7 +83,9 @@ for t in "${targets[@]}"; do
     found=$(($(artifacts "$t") - before))
     if [ "$status" -ne 0 ] && [ "$found" -eq 0 ]; then found=1; fi
     [ "$found" -eq 0 ] || crashed=1
-    seconds=$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.0f", b - a }')
+    # libFuzzer's own time, without a rebuild that `cargo fuzz run` may do first; else the wall.
+    seconds=$(sed -n 's/^Done [0-9]* runs in \([0-9]*\) second.*/\1/p' "logs/$t.log" | tail -n 1)
+    seconds=${seconds:-$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.0f", b - a }')}
     printf '| `%s` | %s | %s | %d min %02d s | %s files, %s bytes | %s |\n' \
         "$t" "$(feeds "$t")" "$(thousands "${inputs:-0}")" $((seconds / 60)) $((seconds % 60)) \
         "$units" "$(thousands "$bytes")" "$found"
