@@ -5,7 +5,8 @@
 //! [`trial`] (one trial's record and the success rule), [`policy`] (the model under test as a
 //! simulator policy: the engine alone, or the controller core with its dropout policy),
 //! [`runner`] (jobs, seeds and the per-trial runner), [`lockstep`] (every trial of a run
-//! stepped together), [`shard`] (trial sets split over machines and joined again), and
+//! stepped together), [`shard`] (trial sets split over machines and joined again), [`suite`] (many generated
+//! worlds no model was trained on, every mode), and
 //! [`paper`] (the paper's experiments, tables and report). The `mmae eval` commands are a thin
 //! layer over this crate.
 
@@ -18,6 +19,7 @@ pub mod policy;
 pub mod progress;
 pub mod runner;
 pub mod shard;
+pub mod suite;
 pub mod table;
 pub mod trial;
 

@@ -6,6 +6,7 @@
 
 mod mcap_log;
 mod paper;
+mod suite;
 
 use anyhow::{Context, Result, bail};
 use mmae_engine::{Mode, Precision};
@@ -61,6 +62,11 @@ enum Sub {
     /// settings are refused. For `mmae eval paper` shards, give --out DIR to write the whole
     /// report's results.json and README.md tables there.
     Merge(MergeArgs),
+    /// Every mode in many generated worlds that no model was trained on (office buildings by
+    /// default), ten start poses each: a table per mode (successes, mean time, collisions, mean
+    /// speed, turn reversals per minute, the share of ticks the safety governor limited), and
+    /// with --out the tables, every trial as JSON and the trajectories as PNG.
+    Suite(suite::Args),
 }
 
 #[derive(Debug, clap::Args)]
@@ -216,6 +222,7 @@ pub fn run(args: Args) -> Result<()> {
     match args.paper {
         Some(Sub::Paper(a)) => paper::run(a),
         Some(Sub::Merge(a)) => merge(a),
+        Some(Sub::Suite(a)) => suite::run(a),
         None => run_single(args.single),
     }
 }
