@@ -47,7 +47,7 @@ fn merged_shards_of_eval_are_the_whole_run() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("is missing"), "{}", String::from_utf8_lossy(&out.stderr));
     let out = mmae(&["eval", "merge", &files[0], &files[0], &files[1]], dir.path());
     assert!(String::from_utf8_lossy(&out.stderr).contains("given twice"));
-    assert!(mmae(&["eval", "--world", "short", "--shard", "4/3"], dir.path()).stderr.len() > 0);
+    assert!(!mmae(&["eval", "--world", "short", "--shard", "4/3"], dir.path()).status.success());
 }
 
 #[test]
