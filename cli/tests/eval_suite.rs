@@ -39,10 +39,16 @@ fn a_suite_has_ten_trials_a_world_per_mode_on_evaluation_seeds_and_repeats_exact
 
     // The tables, the JSON and a picture per world and mode.
     let out = dir.path().join("suite");
-    let o = mmae(&["eval", "suite", "--worlds", "1", "--cap", "2", "--modes", "smae", "--safety", "on", "--out", "suite"], dir.path());
+    let o = mmae(
+        &["eval", "suite", "--worlds", "1", "--cap", "2", "--modes", "smae", "--safety", "on", "--out", "suite"],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let readme = std::fs::read_to_string(out.join("README.md")).unwrap();
-    assert!(readme.contains("## SMAE") && readme.contains("safety governor on") && readme.contains("1000000"), "{readme}");
+    assert!(
+        readme.contains("## SMAE") && readme.contains("safety governor on") && readme.contains("1000000"),
+        "{readme}"
+    );
     assert!(out.join("results.json").is_file() && out.join("plots/1000000-smae.png").is_file());
 
     let bad = mmae(&["eval", "suite", "--worlds", "0"], dir.path());

@@ -332,8 +332,8 @@ pub(crate) fn seconds_to_ns(s: f64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mmae_engine::EngineConfig;
     use crate::safety::SafetyConfig;
+    use mmae_engine::EngineConfig;
     use mmae_weights::{Model, ModelKind};
 
     const MS: u64 = 1_000_000;
@@ -384,7 +384,8 @@ mod tests {
         let (mut governed, mut free) = (with(SafetyConfig::default()), with(SafetyConfig::off()));
         for k in 0..10u64 {
             let s = scan(T + k * 100 * MS, k + 1);
-            let (g, f) = (governed.tick(T + k * 100 * MS, Some(&s)).command, free.tick(T + k * 100 * MS, Some(&s)).command);
+            let (g, f) =
+                (governed.tick(T + k * 100 * MS, Some(&s)).command, free.tick(T + k * 100 * MS, Some(&s)).command);
             assert_eq!((g.linear_mps, g.angular_rps, g.flags), (f.linear_mps, f.angular_rps, f.flags), "tick {k}");
         }
     }

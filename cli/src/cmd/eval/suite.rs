@@ -2,11 +2,11 @@
 
 use super::{ModeArg, OnOff, PrecisionArg};
 use anyhow::{Result, bail};
+use mmae_engine::Mode;
 use mmae_eval::paths::{default_weights, load_model};
 use mmae_eval::progress::Progress;
 use mmae_eval::suite::{self, MAX_WORLDS, Style, SuiteReport};
 use mmae_eval::{Job, Runner, Unwatched, total_ticks};
-use mmae_engine::Mode;
 use std::path::PathBuf;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -143,7 +143,12 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         print!("{}", report.to_markdown());
         if let Some(out) = &args.out {
-            println!("wrote {}, {} and {}", out.join("README.md").display(), out.join("results.json").display(), out.join("plots").display());
+            println!(
+                "wrote {}, {} and {}",
+                out.join("README.md").display(),
+                out.join("results.json").display(),
+                out.join("plots").display()
+            );
         }
     }
     Ok(())
