@@ -91,11 +91,13 @@ impl SafetyConfig {
             ("safety.length_rear_m", self.length_rear_m),
         ];
         for (key, value) in non_negative {
-            if !(value >= 0.0 && value <= 100.0) {
+            if !(0.0..=100.0).contains(&value) {
                 return Err((key, value, "must be in [0, 100]"));
             }
         }
-        if !(self.laser_ahead_m.abs() <= self.length_front_m.max(self.length_rear_m)) {
+        let within =
+            self.laser_ahead_m.is_finite() && self.laser_ahead_m.abs() <= self.length_front_m.max(self.length_rear_m);
+        if !within {
             return Err(("safety.laser_ahead_m", self.laser_ahead_m, "must lie within the footprint"));
         }
         Ok(())
@@ -179,7 +181,8 @@ impl SafetyGovernor {
     /// The command with its linear velocity limited, if the governor is on.
     pub fn limit(&self, linear_mps: f32, angular_rps: f32) -> Limited {
         let unchanged = Limited { linear_mps, limited: false };
-        if !self.config.enabled || !(linear_mps > 0.0) || self.clear(linear_mps, angular_rps) {
+        // Reversing (and NaN) is not governed.
+        if !self.config.enabled || linear_mps.is_nan() || linear_mps <= 0.0 || self.clear(linear_mps, angular_rps) {
             return unchanged;
         }
         let (mut clear, mut blocked) = (0.0f32, linear_mps);

@@ -188,6 +188,7 @@ pub struct SuiteReport {
 
 /// Runs every mode's trials in every world: `job(mode, world, pose, seed)` makes each trial's
 /// job (the caller knows the models and settings).
+#[allow(clippy::too_many_arguments)]
 pub fn run<'a>(
     worlds: &'a [SuiteWorld],
     modes: &[Mode],
