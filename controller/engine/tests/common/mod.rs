@@ -17,13 +17,10 @@ pub fn paper_model(kind: ModelKind, seed: u64) -> Model {
 }
 
 /// The trained model the project ships for `kind`: `mmae.mmae` or `smae.mmae` in
-/// `weights/shipped/` or, where it used to live, `weights/reactive/` (the paper's recipe,
-/// `weights/*.mmae`, is not what ships).
+/// `weights/shipped/` (the paper's recipe, `weights/paper-recipe/`, is not what ships).
 pub fn shipped_model(kind: ModelKind) -> (String, Model) {
     let name = if kind == ModelKind::Mmae { "mmae.mmae" } else { "smae.mmae" };
-    let weights = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights");
-    let shipped = weights.join("shipped").join(name);
-    let path = if shipped.exists() { shipped } else { weights.join("reactive").join(name) };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights/shipped").join(name);
     let model = mmae_weights::load_path(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     (path.display().to_string(), model)
 }
