@@ -9,7 +9,7 @@ mod paper;
 mod suite;
 
 use anyhow::{Context, Result, bail};
-use mmae_engine::{Mode, Precision};
+use mmae_controller::args::{ModeArg, PrecisionArg};
 use mmae_eval::paths::{default_weights, load_model};
 use mmae_eval::progress::Progress;
 use mmae_eval::shard::{self, Shard};
@@ -79,45 +79,6 @@ struct MergeArgs {
     /// [default: print the JSON].
     #[arg(long)]
     out: Option<PathBuf>,
-}
-
-/// How the model is run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum ModeArg {
-    /// MMAE, command input all zero (default weights: weights/shipped/mmae.mmae).
-    Zci,
-    /// MMAE, the four previously generated commands fed back (default weights: weights/shipped/mmae.mmae).
-    Pgci,
-    /// The sensor-only autoencoder (default weights: weights/shipped/smae.mmae).
-    Smae,
-}
-
-impl ModeArg {
-    fn mode(self) -> Mode {
-        match self {
-            Self::Zci => Mode::Zci,
-            Self::Pgci => Mode::Pgci,
-            Self::Smae => Mode::Smae,
-        }
-    }
-}
-
-/// Number format of the engine's weight matrices.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum PrecisionArg {
-    /// As trained (the controller's default).
-    F32,
-    /// Half precision: twice as fast, commands within 1e-3 of f32.
-    F16,
-}
-
-impl PrecisionArg {
-    fn precision(self) -> Precision {
-        match self {
-            Self::F32 => Precision::F32,
-            Self::F16 => Precision::F16,
-        }
-    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
