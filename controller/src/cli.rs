@@ -12,7 +12,8 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use iceoryx2::prelude::*;
 use mmae_daemon::Notifier;
-use mmae_engine::Engine;
+use mmae_engine::{Engine, Mode};
+use mmae_weights::shipped::Shipped;
 use std::path::PathBuf;
 
 /// Runs a trained multimodal deep autoencoder on the laser scans and publishes velocity
@@ -32,9 +33,11 @@ use std::path::PathBuf;
 #[derive(Debug, Parser)]
 #[command(name = "mmae-controller", version)]
 struct Args {
-    /// Weights file (.mmae) to run.
-    #[arg(long, default_value = "/usr/local/share/mmae/weights/smae.mmae")]
-    weights: PathBuf,
+    /// Weights file (.mmae) to run [default: the shipped model of the mode, mmae.mmae for zci
+    /// and pgci, smae.mmae for smae, from ./weights/shipped/, this checkout's weights/shipped/
+    /// or the installed /usr/local/share/mmae/weights/, the first that has it].
+    #[arg(long)]
+    weights: Option<PathBuf>,
     /// How to run the model: an MMAE runs as zci or pgci, an SMAE as smae.
     #[arg(long, value_enum, default_value = "smae")]
     mode: ModeArg,
@@ -98,10 +101,17 @@ fn run(args: Args) -> Result<()> {
     let mode = args.mode.mode();
     let precision = args.precision.precision();
     let engine_config = config.engine_config(mode, precision);
-    let engine = Engine::load_path(&args.weights, engine_config)
-        .with_context(|| format!("loading the weights {}", args.weights.display()))?;
+    let weights = match &args.weights {
+        Some(path) => path.clone(),
+        None => {
+            let shipped = if mode == Mode::Smae { Shipped::Smae } else { Shipped::Mmae };
+            mmae_weights::shipped::path(shipped)?
+        }
+    };
+    let engine = Engine::load_path(&weights, engine_config)
+        .with_context(|| format!("loading the weights {}", weights.display()))?;
     tracing::info!(
-        weights = %args.weights.display(),
+        weights = %weights.display(),
         mode = mode.label(),
         kernel = engine.kernel().name(),
         precision = precision.name(),
