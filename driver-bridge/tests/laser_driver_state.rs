@@ -41,6 +41,8 @@ struct Bench {
     open_times_ns: Vec<u64>,
     /// Every scan telegram put on the line, with its sweep's true measurement time.
     sent: Vec<SentScan>,
+    /// Bytes at another rate than the host's reach it as noise (else as nothing).
+    noise_at_other_rates: bool,
 }
 
 impl Bench {
@@ -64,6 +66,7 @@ impl Bench {
             corrupted: 0,
             open_times_ns: Vec::new(),
             sent: Vec::new(),
+            noise_at_other_rates: false,
         }))
     }
 
@@ -101,11 +104,14 @@ impl Bench {
             self.sent.push(sent);
         }
         let host = self.host_baud;
+        let noise = self.noise_at_other_rates;
         let to_host = &mut self.to_host;
         self.lms.transmit_with_rate(now, |bytes, rate| {
-            // At the wrong rate the host hears nothing useful.
+            // At the wrong rate the host hears nothing useful: framing errors, or nothing.
             if rate == host {
                 to_host.extend(bytes);
+            } else if noise {
+                to_host.extend(bytes.iter().map(|b| b.rotate_left(3) ^ 0x5a));
             }
         });
     }
@@ -377,6 +383,38 @@ fn laser_driver_finds_a_scanner_left_streaming_at_38400() {
     // Three unanswered attempts at 9600 and one at 19200 (1 s each) before 38400 answered.
     let first_scan_s = (r.scans[0].stamp_ns - 1_000 * MS) as f64 / 1e9;
     assert!(first_scan_s > 4.0 && first_scan_s < 6.0, "first scan after {first_scan_s} s");
+}
+
+#[test]
+fn laser_driver_finds_a_streaming_scanner_whose_scans_hold_nack_bytes() {
+    // A scanner left streaming at 38400 baud, with a 0x15 (the NACK byte) between scans as a
+    // range byte of a telegram joined mid-way would be: stray bytes, not refusals of the
+    // driver's requests, which must not use up the attempts before the reply comes.
+    let prepare = |b: &mut Bench| {
+        b.prepare(Request::SwitchMode(OperatingMode::Baud(BaudRate::B38400)));
+        b.prepare(Request::SwitchMode(OperatingMode::ContinuousAll));
+        b.garbage = vec![0x15, 0x00, 0x15];
+    };
+    let r = run(test_config(), prepare, 10, no_hook(), 60);
+    assert_eq!(r.scans.len(), 10, "counters {:?}", r.counters);
+    assert_eq!(r.counters.sessions, 1);
+    assert_eq!(r.counters.failed_attempts, 0, "found on the first search");
+}
+
+#[test]
+fn laser_driver_moves_on_from_a_rate_that_hears_only_noise() {
+    // A scanner left streaming at 38400 baud, heard as garbage at 9600 and 19200: the driver
+    // tries the next rate as soon as the garbage shows, not after every attempt's timeout.
+    let prepare = |b: &mut Bench| {
+        b.prepare(Request::SwitchMode(OperatingMode::Baud(BaudRate::B38400)));
+        b.prepare(Request::SwitchMode(OperatingMode::ContinuousAll));
+        b.noise_at_other_rates = true;
+    };
+    let r = run(test_config(), prepare, 10, no_hook(), 60);
+    assert_eq!(r.scans.len(), 10, "counters {:?}", r.counters);
+    assert_eq!(r.counters.sessions, 1);
+    let first_scan_s = (r.scans[0].stamp_ns - 1_000 * MS) as f64 / 1e9;
+    assert!(first_scan_s < 2.5, "first scan after {first_scan_s} s");
 }
 
 #[test]

@@ -6,7 +6,9 @@
 //! 1. open the line at 9600 baud (the rate after power-on) and ask for the configured rate
 //!    (`0x20 0x40` for 38400). No answer: probe 19200, 38400 and 500000 baud with the same
 //!    request (a scanner left streaming by an earlier session keeps its rate). After a loss the
-//!    last rate that worked is tried first.
+//!    last rate that worked is tried first. A scanner left streaming is heard too: a rate that
+//!    brings only garbage (two telegrams' worth, none intact) is given up at once, and a NACK
+//!    byte after other bytes is passed over, not taken for a refusal.
 //! 2. at the configured rate: stop continuous output (`0x20 0x25`, in case it is still on), read
 //!    the status (`0x31`) and type (`0x3A`), select 180 degrees at 1 degree (`0x3B`), and when
 //!    the units differ from the configured ones or the measuring mode is not 0 (8 m/80 m, the
@@ -44,10 +46,16 @@ use crate::backoff::Backoff;
 use crate::lms200::command::EMULATOR_MARK;
 use crate::lms200::command::UNKNOWN_COMMAND_REPLY;
 use crate::lms200::scan::SCAN_COMMAND;
-use crate::lms200::telegram::{ADDRESS_TO_SCANNER, encode_telegram};
+use crate::lms200::telegram::{ADDRESS_TO_SCANNER, CRC_LEN, HEADER_LEN, MAX_PAYLOAD_LEN, encode_telegram};
 use crate::lms200::{
     BaudRate, Frame, OperatingMode, ParserStats, Reply, ReplyError, Request, Scan, StreamParser, Units, measuring_mode,
 };
+
+/// Garbage that ends the wait for a reply early: two of the longest telegrams' worth of bytes
+/// without one intact telegram is a scanner streaming at another rate.
+const NOISE_BYTES: u64 = 2 * (HEADER_LEN + MAX_PAYLOAD_LEN + CRC_LEN) as u64;
+/// How often a wait for a reply looks at the garbage heard.
+const NOISE_CHECK_NS: u64 = 50_000_000;
 
 /// Why a session ended.
 #[derive(Debug, thiserror::Error)]
@@ -469,12 +477,29 @@ impl<K: Connector, O: Outputs, C: Clock> LaserDriver<K, O, C> {
         encode_telegram(ADDRESS_TO_SCANNER, &request.payload(), &mut bytes)
             .map_err(|e| SessionError::Lost { what: format!("building {request}"), source: io::Error::other(e) })?;
         let reply_command = request.reply_command();
-        for _ in 0..attempts {
+        'attempts: for _ in 0..attempts {
             self.write(&bytes)?;
+            let sent_at = self.heard();
+            let telegrams_at = self.telegrams();
             let deadline = self.clock.now_ns().saturating_add(duration_ns(timeout));
             loop {
-                match self.pump(deadline)? {
-                    None => break,
+                let step = self.clock.now_ns().saturating_add(NOISE_CHECK_NS).min(deadline);
+                match self.pump(step)? {
+                    // Bytes enough for two telegrams and not one intact: a scanner streams at
+                    // another rate, so asking again at this one is no use.
+                    None if self.telegrams() == telegrams_at && self.heard() - sent_at >= NOISE_BYTES => {
+                        break 'attempts;
+                    }
+                    None if self.clock.now_ns() >= deadline => break,
+                    None => {}
+                    // The scanner refuses a request with a NACK as its first byte. A 0x15 after
+                    // other bytes is a range byte of a scan joined mid-telegram, or noise at
+                    // another rate: a scanner left streaming sends plenty, and taking them for
+                    // refusals would use up every attempt before the reply could come.
+                    Some(Frame::Nack) if self.heard() != sent_at + 1 => {
+                        self.counters.dropped_bytes += 1;
+                        tracing::debug!("a NACK byte amid other traffic while waiting for {request}: passed over");
+                    }
                     Some(Frame::Nack) => {
                         self.counters.nacks += 1;
                         tracing::debug!("NACK for {request}: sending it again");
@@ -491,6 +516,19 @@ impl<K: Connector, O: Outputs, C: Clock> LaserDriver<K, O, C> {
         }
         let baud = self.line.as_ref().map_or(BaudRate::B9600, |l| l.baud);
         Err(SessionError::NoAnswer { request: request.to_string(), baud, attempts })
+    }
+
+    /// Frames and dropped bytes the parser has seen on this line: whatever came between two
+    /// moments is their difference.
+    fn heard(&self) -> u64 {
+        self.line.as_ref().map_or(0, |l| {
+            let s = l.parser.stats();
+            s.telegrams + s.acks + s.nacks + s.dropped_bytes
+        })
+    }
+
+    fn telegrams(&self) -> u64 {
+        self.line.as_ref().map_or(0, |l| l.parser.stats().telegrams)
     }
 
     fn expect_mode_accepted(&self, request: &Request, payload: &[u8]) -> Result<(), SessionError> {
