@@ -1,51 +1,18 @@
-//! IEEE 754 half precision without hardware support.
+//! IEEE 754 half precision without hardware support: the weights format's conversions
+//! ([`mmae_weights::half`]) and the engine's branch-free widening of checked weights.
 
 /// The nearest `f16` (ties to even), as bits. Values beyond the range become infinity, NaN
-/// stays NaN.
+/// stays NaN. The weights format's conversion, so a matrix halved at load and one stored as
+/// halves hold the same bits.
+#[inline]
 pub fn f32_to_f16(x: f32) -> u16 {
-    let bits = x.to_bits();
-    let sign = ((bits >> 16) & 0x8000) as u16;
-    let exp = ((bits >> 23) & 0xff) as i32;
-    let man = bits & 0x007f_ffff;
-    if exp == 0xff {
-        // Infinity, or a quiet NaN that keeps the top payload bits.
-        return sign | 0x7c00 | if man != 0 { 0x0200 | (man >> 13) as u16 } else { 0 };
-    }
-    let e = exp - 127 + 15;
-    if e >= 0x1f {
-        return sign | 0x7c00;
-    }
-    if e <= 0 {
-        // Subnormal in f16 (or zero): value = m16 * 2^-24.
-        if e < -10 {
-            return sign;
-        }
-        let m = man | 0x0080_0000;
-        let shift = (14 - e) as u32;
-        let half = m >> shift;
-        let rem = m & ((1 << shift) - 1);
-        let halfway = 1 << (shift - 1);
-        let rounded = if rem > halfway || (rem == halfway && half & 1 == 1) { half + 1 } else { half };
-        return sign | rounded as u16;
-    }
-    let half = ((e as u32) << 10) | (man >> 13);
-    let rem = man & 0x1fff;
-    // A carry out of the mantissa correctly bumps the exponent, up to infinity.
-    let rounded = if rem > 0x1000 || (rem == 0x1000 && half & 1 == 1) { half + 1 } else { half };
-    sign | rounded as u16
+    mmae_weights::half::narrow(x)
 }
 
 /// The `f32` of an `f16` (exact).
 #[inline(always)]
 pub fn f16_to_f32(h: u16) -> f32 {
-    let h = u32::from(h);
-    let sign = (h & 0x8000) << 16;
-    let abs = h & 0x7fff;
-    // Placing the f16 bits in an f32 gives the value times 2^-112 for normal and subnormal
-    // numbers alike; one exact multiplication by 2^112 corrects it without branches.
-    let scaled = (f32::from_bits(abs << 13) * f32::from_bits(0x7780_0000)).to_bits();
-    let bits = if abs >= 0x7c00 { 0x7f80_0000 | ((abs & 0x03ff) << 13) } else { scaled };
-    f32::from_bits(bits | sign)
+    mmae_weights::half::widen(h)
 }
 
 /// [`f16_to_f32`] for finite halves only (no infinity or NaN), without the branch, so that
