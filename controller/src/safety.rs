@@ -152,9 +152,7 @@ impl SafetyGovernor {
         self.count = 0;
         for (i, &r) in scan.ranges_m.iter().enumerate() {
             if let Beam::Range(r) = scan.classify(r) {
-                let a = scan.angle_min_rad + i as f32 * scan.angle_increment_rad;
-                self.points[self.count] = [self.config.laser_ahead_m + r * a.cos(), r * a.sin()];
-                self.count += 1;
+                self.push_return(scan.angle_min_rad + i as f32 * scan.angle_increment_rad, r);
             }
         }
     }
@@ -165,11 +163,15 @@ impl SafetyGovernor {
         self.count = 0;
         for (i, &r) in ranges_m.iter().enumerate() {
             if r.is_finite() && r >= 0.0 && r < range_max_m {
-                let a = LaserScan::LMS200_ANGLE_MIN_RAD + i as f32 * LaserScan::LMS200_ANGLE_INCREMENT_RAD;
-                self.points[self.count] = [self.config.laser_ahead_m + r * a.cos(), r * a.sin()];
-                self.count += 1;
+                self.push_return(LaserScan::LMS200_ANGLE_MIN_RAD + i as f32 * LaserScan::LMS200_ANGLE_INCREMENT_RAD, r);
             }
         }
+    }
+
+    /// Adds the return at `range_m` along the laser's `angle_rad` as a point in the robot's frame.
+    fn push_return(&mut self, angle_rad: f32, range_m: f32) {
+        self.points[self.count] = [self.config.laser_ahead_m + range_m * angle_rad.cos(), range_m * angle_rad.sin()];
+        self.count += 1;
     }
 
     /// Takes returns given directly in the robot's frame (at most [`LaserScan::BEAMS`]).
