@@ -100,6 +100,51 @@ fn a_robot_left_open_is_closed_and_resynced() {
     assert_eq!(b.emu.stats().opens, 2);
 }
 
+/// Bytes an earlier session left on the line (a CONFIGpac, SYNC echoes of other steps) reach a client
+/// that is syncing. Starting over on each of them kept two SYNC0s in flight, and their echoes
+/// restarted the handshake again and again: the bridge never opened and never gave up. They
+/// are ignored now, and the handshake finishes.
+#[test]
+fn stale_packets_do_not_keep_the_handshake_from_finishing() {
+    use mmae_driver_bridge::arcos::command::{encode_bare, id};
+    use mmae_driver_bridge::arcos::packet;
+    let mut stale = Vec::new();
+    packet::encode(0x20, b"Pioneer\0p3dx\0EMULATED\0", &mut stale).unwrap();
+    encode_bare(id::SYNC1, &mut stale);
+    encode_bare(id::SYNC2, &mut stale);
+    let mut b = Bench::new(P3dxEmulator::new(RobotModel::P3dx));
+    let (now, mut to_robot, mut events) = (b.now_ns, std::mem::take(&mut b.to_robot), Vec::new());
+    b.conn.receive(&stale, now, &mut to_robot, &mut events);
+    assert_eq!(to_robot, [0xFA, 0xFB, 0x03, 0x00, 0x00, 0x00], "only the first SYNC0 is on its way");
+    b.to_robot = to_robot;
+    let steps = b.run_until_open(200);
+    assert!(steps < 20, "{steps}");
+    assert_eq!(b.emu.stats().opens, 1);
+}
+
+/// A late echo of an earlier step (the robot answered a SYNC0 that had been sent twice) is
+/// passed over; the next step's echo still moves the handshake on.
+#[test]
+fn a_late_echo_is_passed_over() {
+    use mmae_driver_bridge::arcos::command::{encode_bare, id};
+    let mut conn = Connection::new(ConnectionConfig::default());
+    let (mut out, mut events) = (Vec::new(), Vec::new());
+    conn.start(0, None, &mut out);
+    out.clear();
+    let echo = |step| {
+        let mut v = Vec::new();
+        encode_bare(step, &mut v);
+        v
+    };
+    conn.receive(&echo(id::SYNC0), MS, &mut out, &mut events);
+    assert_eq!(std::mem::take(&mut out), echo(id::SYNC1));
+    conn.receive(&echo(id::SYNC0), 2 * MS, &mut out, &mut events);
+    assert!(out.is_empty(), "a late SYNC0 echo sends nothing: {out:02x?}");
+    conn.receive(&echo(id::SYNC1), 3 * MS, &mut out, &mut events);
+    assert_eq!(std::mem::take(&mut out), echo(id::SYNC2));
+    assert!(events.is_empty(), "{events:?}");
+}
+
 #[test]
 fn silence_fails_an_open_link() {
     let mut b = Bench::new(P3dxEmulator::new(RobotModel::P3dx));

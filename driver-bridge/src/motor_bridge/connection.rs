@@ -3,11 +3,12 @@
 //! in-process and on a simulated clock.
 //!
 //! The handshake follows ARIA's `ArRobot::asyncConnectHandler`: SYNC0, SYNC1, SYNC2, each sent
-//! after the robot echoed the one before (a missing or wrong answer starts over at SYNC0); the
-//! SYNC2 reply carries the robot's name, class and subclass. Then OPEN, and once the first SIP
-//! arrives CONFIG (optional) and ENABLE 1. A robot still open from an earlier session answers
-//! the syncs with SIPs (SYNC0 is a PULSE to it): it is sent CLOSE, again for every SIP, until
-//! the SIPs stop, and the handshake starts over.
+//! after the robot echoed the one before; the SYNC2 reply carries the robot's name, class and
+//! subclass. Any other packet meanwhile (a late echo, bytes an earlier session left on the
+//! line) is passed over, and a step whose echo does not come in time starts over at SYNC0.
+//! Then OPEN, and once the first SIP arrives CONFIG (optional) and ENABLE 1. A robot still
+//! open from an earlier session answers the syncs with SIPs (SYNC0 is a PULSE to it): it is
+//! sent CLOSE, again for every SIP, until the SIPs stop, and the handshake starts over.
 //!
 //! On a serial line, a CONFIGpac that offers AUTOBAUD makes it switch the line to
 //! `switch_to_baud` as ARIA does: HOSTBAUD, then the caller changes its own rate
@@ -356,10 +357,11 @@ impl State {
                     let _ = Command::Open.encode(out);
                     self.open_attempts = 1;
                     self.set_phase(Phase::Opening, now_ns);
-                } else {
-                    // Out of sequence (a late echo, a reset): start over, as ARIA does.
-                    self.restart_sync(now_ns, out);
                 }
+                // Anything else (a late echo of a SYNC sent twice, a CONFIGpac or other bytes
+                // an earlier session left on the line) is passed over: the step's timeout
+                // starts over if the echo never comes. Starting over at once kept a second
+                // SYNC0 in flight whose echo restarted the handshake again, for ever.
             }
             Phase::ClosingOld => {
                 if is_sip {
