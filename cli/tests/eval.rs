@@ -97,6 +97,11 @@ fn eval_window_cases_are_for_the_engine_alone_and_bad_input_is_named() {
     std::fs::write(dir.path().join("bad.poses"), "1,2\n").unwrap();
     let out = mmae(&["eval", "--world", "short", "--poses", "bad.poses"], dir.path());
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.poses:1"));
+    let out = mmae(&["eval", "paper", "--sections", "simple,suite", "--shard", "1/2"], dir.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--shard does not cover the suite section"));
+    let out = mmae(&["eval", "paper", "--sections", "suite", "--suite-worlds", "0"], dir.path());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--suite-worlds 0"));
 }
 
 #[test]
@@ -125,10 +130,21 @@ fn eval_paper_writes_the_report_with_tables_plots_and_json() {
         "0.002",
         "--max-poses",
         "1",
+        "--sections",
+        "simple,complex,noise,missing,levers,suite",
+        "--suite-worlds",
+        "2",
     ];
     let text = ok(&args, dir.path());
     let readme = std::fs::read_to_string(dir.path().join("rep/README.md")).unwrap();
-    for heading in ["## 1. Simple worlds", "### Long runs", "## 3. Laser noise", "## 4. Missing frames", "targets"] {
+    for heading in [
+        "## 1. Simple worlds",
+        "### Long runs",
+        "## 3. Laser noise",
+        "## 4. Missing frames",
+        "## 6. Evaluation suite",
+        "targets",
+    ] {
         assert!(readme.contains(heading), "{heading} missing from\n{readme}");
         assert!(text.contains(heading), "{heading} not printed");
     }
@@ -146,6 +162,16 @@ fn eval_paper_writes_the_report_with_tables_plots_and_json() {
     assert!(readme.contains("## 5. Levers"), "{readme}");
     assert!(groups.iter().all(|g| g["trials"].as_array().unwrap().len() == 1));
     assert!(groups.iter().all(|g| g["successes"] == 0), "a 3 s cap passes nothing");
+    // The suite section: two building worlds from evaluation seeds, one pose each, every mode,
+    // with its own report beside.
+    let suite = &v["suite"];
+    assert_eq!(suite["world_seeds"], serde_json::json!([1_000_000, 1_000_001]), "{suite}");
+    assert_eq!(suite["seeds_disjoint_from_training"], true);
+    for mode in ["mmae-zci", "mmae-pgci", "smae"] {
+        assert_eq!(suite["modes"][mode]["worlds"].as_array().map(Vec::len), Some(2), "{mode}");
+    }
+    assert!(readme.contains("### SMAE") && readme.contains("suite/README.md"), "{readme}");
+    assert!(dir.path().join("rep/suite/plots/1000001-mmae-pgci.png").exists());
     // The same results again.
     ok(&args, dir.path());
     assert_eq!(results, std::fs::read_to_string(dir.path().join("rep/results.json")).unwrap());

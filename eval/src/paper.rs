@@ -13,6 +13,7 @@ use crate::paths::{find, load_model};
 use crate::progress::Progress;
 use crate::runner::{Job, Runner, Unwatched, run_jobs, total_ticks, trial_seed};
 use crate::shard::{self, Shard};
+use crate::suite::{self, Style, SuiteReport, SuiteWorld};
 use crate::trial::{TrialRecord, trajectory_stride};
 use anyhow::{Context, Result, bail};
 use indicatif::ProgressBar;
@@ -50,6 +51,9 @@ pub enum Section {
     Missing,
     /// The levers beyond the paper's recipe, against it.
     Levers,
+    /// The evaluation suite: generated office buildings that no model was trained on, every
+    /// mode (as `mmae eval suite --style building`).
+    Suite,
 }
 
 /// What `mmae eval paper` runs (its flags, as plain settings).
@@ -74,6 +78,8 @@ pub struct PaperConfig {
     pub max_poses: usize,
     /// Sections to run.
     pub sections: Vec<Section>,
+    /// Worlds of the suite section (building style, seeded by `seed`).
+    pub suite_worlds: usize,
     /// Seed of the laser noise; every trial's seed derives from it and its pose's place.
     pub seed: u64,
     /// Number format of the engine's weights.
@@ -266,6 +272,24 @@ pub fn run(args: &PaperConfig, start: impl FnOnce(&PlanSummary) -> ProgressBar) 
     };
     let models = Models::load(&weights_dir)?;
     let wants = |s: Section| args.sections.contains(&s);
+    let suite_worlds = if wants(Section::Suite) {
+        if args.shard.is_some() {
+            bail!(
+                "--shard does not cover the suite section: leave suite out of --sections, and shard \
+                 `mmae eval suite` runs by their --seed"
+            );
+        }
+        if args.suite_worlds == 0 || args.suite_worlds > suite::MAX_WORLDS {
+            bail!("--suite-worlds {}: a suite has 1 to {} worlds", args.suite_worlds, suite::MAX_WORLDS);
+        }
+        let mut worlds = suite::generate_worlds(Style::Building, args.suite_worlds, args.seed)?;
+        for w in &mut worlds {
+            w.poses = limit_poses(args, &w.poses);
+        }
+        worlds
+    } else {
+        Vec::new()
+    };
 
     let mut worlds: Vec<World> = SIMPLE_WORLDS.iter().map(|n| World::builtin(n).expect("built-in world")).collect();
     let mut notes = Vec::new();
@@ -330,9 +354,58 @@ pub fn run(args: &PaperConfig, start: impl FnOnce(&PlanSummary) -> ProgressBar) 
         .collect();
     let places = shard::places(jobs.len(), args.shard);
     let jobs: Vec<Job<'_>> = places.iter().map(|&p| jobs[p].clone()).collect();
-    let summary = PlanSummary { trials: jobs.len(), settings: settings.len(), ticks: total_ticks(&jobs) };
-    let progress = Progress::new(start(&summary), jobs.len(), summary.ticks);
+    let suite_job = |mode: Mode, grid, start, seed| Job {
+        grid,
+        model: models.of(if mode == Mode::Smae { Controller::Smae } else { Controller::Zci }),
+        mode,
+        precision: args.precision,
+        confidence: None,
+        missing: Missing::None,
+        dropout_policy: false,
+        noise_sigma_m: 0.0,
+        dynamics: false,
+        body: args.body,
+        safety: false,
+        cap_s: args.cap,
+        start,
+        seed,
+        trajectory_stride: trajectory_stride(args.cap),
+    };
+    let suite_modes: Vec<Mode> = Controller::PAPER.iter().map(|c| c.mode()).collect();
+    let suite_trials = suite_worlds.iter().map(|w| w.poses.len()).sum::<usize>() * suite_modes.len();
+    let suite_ticks = match suite_worlds.first() {
+        Some(w) => total_ticks(&[suite_job(Mode::Smae, &w.grid, w.poses[0], 0)]) * suite_trials as u64,
+        None => 0,
+    };
+    let summary = PlanSummary {
+        trials: jobs.len() + suite_trials,
+        settings: settings.len() + suite_worlds.len() * suite_modes.len(),
+        ticks: total_ticks(&jobs) + suite_ticks,
+    };
+    let progress = Progress::new(start(&summary), summary.trials, summary.ticks);
     let records = run_jobs(&jobs, args.runner, args.threads, &progress, &Unwatched)?;
+    let suite_report = if suite_worlds.is_empty() {
+        None
+    } else {
+        let modes = suite::run(
+            &suite_worlds,
+            &suite_modes,
+            suite_job,
+            args.seed,
+            args.runner,
+            args.threads,
+            &progress,
+            &Unwatched,
+        )?;
+        Some(SuiteReport {
+            style: Style::Building,
+            seed: args.seed,
+            world_seeds: suite_worlds.iter().map(|w| w.seed).collect(),
+            safety: false,
+            cap_s: args.cap,
+            modes,
+        })
+    };
     progress.finish();
     let mut placed = places.iter().copied().zip(records).peekable();
     let mut first = 0;
@@ -353,7 +426,10 @@ pub fn run(args: &PaperConfig, start: impl FnOnce(&PlanSummary) -> ProgressBar) 
     let results = Results { world_names, groups, notes };
 
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let json = report::results_json(&results, args, &models.dir, &lever_models);
+    let mut json = report::results_json(&results, args, &models.dir, &lever_models);
+    if let Some(suite) = &suite_report {
+        json["suite"] = suite.to_json();
+    }
     let json_path = args.out.join("results.json");
     std::fs::write(&json_path, format!("{json:#}\n")).with_context(|| format!("writing {}", json_path.display()))?;
     let readme_path = args.out.join("README.md");
@@ -369,11 +445,37 @@ pub fn run(args: &PaperConfig, start: impl FnOnce(&PlanSummary) -> ProgressBar) 
         let path = args.out.join("complex.poses");
         std::fs::write(&path, mmae_sim::poses::format(poses)).with_context(|| format!("writing {}", path.display()))?;
     }
-    let tables = report::tables_markdown(&results);
+    let mut tables = report::tables_markdown(&results);
+    if let Some(suite) = &suite_report {
+        tables += &suite_section(suite, &suite_worlds, &args.out)?;
+    }
     let wall_s = started.elapsed().as_secs_f64();
     let readme = report::report_markdown(&tables, &plots, args, &models.dir, wall_s);
     std::fs::write(&readme_path, &readme).with_context(|| format!("writing {}", readme_path.display()))?;
-    Ok(PaperReport { tables, readme: readme_path, json: json_path, plots: plots.len(), wall_s })
+    let suite_plots = suite_report.as_ref().map_or(0, |s| s.world_seeds.len() * s.modes.len());
+    Ok(PaperReport { tables, readme: readme_path, json: json_path, plots: plots.len() + suite_plots, wall_s })
+}
+
+/// Writes the suite's own report into `out/suite` (its README.md, results.json and a
+/// trajectory plot per world and mode) and gives its tables as the report's last section.
+fn suite_section(suite: &SuiteReport, worlds: &[SuiteWorld], out: &Path) -> Result<String> {
+    let dir = out.join("suite");
+    suite.write(worlds, &dir)?;
+    // The suite's headings one level down, under the section's.
+    let body: String = suite
+        .to_markdown()
+        .lines()
+        .skip_while(|l| l.starts_with("# ") || l.is_empty())
+        .map(|l| if l.starts_with('#') { format!("#{l}\n") } else { format!("{l}\n") })
+        .collect();
+    Ok(format!(
+        "## 6. Evaluation suite\n\n{} office buildings drawn as a map made from laser scans draws them \
+         (`mmae worlds generate --style building`), no noise, the same trials as `mmae eval suite --style building \
+         --worlds {} --seed SEED` with this report's seed, cap and robot. Plots and every trial: \
+         [suite/](suite/README.md).\n\n{body}",
+        suite.world_seeds.len(),
+        suite.world_seeds.len(),
+    ))
 }
 
 /// Writes the report of merged shards (`merged`, the whole run's results.json as

@@ -219,6 +219,12 @@ pub fn run<'a>(
 }
 
 impl SuiteReport {
+    /// Start poses driven in each world: [`POSES_PER_WORLD`], or fewer where a world has fewer
+    /// or a run limited them.
+    pub fn poses_per_world(&self) -> usize {
+        self.modes.iter().flat_map(|m| m.trials.iter().map(Vec::len)).max().unwrap_or(0)
+    }
+
     /// The figures of one mode over the whole suite.
     pub fn summary(results: &ModeResults) -> Summary {
         Summary::of(results.trials.iter().flatten())
@@ -227,13 +233,13 @@ impl SuiteReport {
     /// The tables, as Markdown: one per mode (a row per world and the whole suite).
     pub fn to_markdown(&self) -> String {
         let mut out = format!(
-            "# Evaluation suite: {} worlds, {} style, seed {}\n\n{}.\n\n{} start poses a world, {} s cap, safety \
+            "# Evaluation suite: {} worlds, {} style, seed {}\n\n{}.\n\nUp to {} start poses a world, {} s cap, safety \
              governor {}.\n\n",
             self.world_seeds.len(),
             self.style.name(),
             self.seed,
             seeds_note(self.style, &self.world_seeds),
-            POSES_PER_WORLD,
+            self.poses_per_world(),
             self.cap_s,
             if self.safety { "on" } else { "off" }
         );
@@ -298,7 +304,7 @@ impl SuiteReport {
             "evaluation_seed_base": EVALUATION_SEED_BASE,
             "seeds_disjoint_from_training": true,
             "seeds_note": seeds_note(self.style, &self.world_seeds),
-            "poses_per_world": POSES_PER_WORLD,
+            "poses_per_world": self.poses_per_world(),
             "cap_s": self.cap_s,
             "safety": self.safety,
             "modes": modes,

@@ -507,7 +507,6 @@ mod tests {
         }
         assert_eq!(events, vec![Event::Failed(Failure::NoAnswer { attempts: 8 })]);
         assert!(t > 8 * 500 * MS && t < 8 * 520 * MS, "{t}");
-
     }
 
     #[test]

@@ -40,9 +40,13 @@ pub struct Args {
     /// Use only the first N start poses of every world (0: all), for a quick look.
     #[arg(long, default_value_t = 0)]
     max_poses: usize,
-    /// Sections to run.
+    /// Sections to run (add suite for the evaluation suite in generated buildings).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "simple,complex,noise,missing,levers")]
     sections: Vec<Section>,
+    /// Worlds of the suite section: generated office buildings, seeded by --seed as
+    /// `mmae eval suite --style building --seed SEED` seeds them (none was trained on).
+    #[arg(long, default_value_t = 20)]
+    suite_worlds: usize,
     /// Seed of the laser noise; every trial's seed derives from it and its pose's place.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -78,6 +82,7 @@ pub fn run(args: Args) -> Result<()> {
         long_run_hours: args.long_run_hours,
         max_poses: args.max_poses,
         sections: args.sections,
+        suite_worlds: args.suite_worlds,
         seed: args.seed,
         precision: args.precision.precision(),
         body: args.robot.body(),
