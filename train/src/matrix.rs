@@ -1,4 +1,11 @@
 //! Row-major `f32` matrices and the few products training needs, done by `faer`.
+//!
+//! A product on several threads is split into as many blocks of the output (columns, or rows
+//! when there are more rows), each a sequential faer product on one thread of the pool. Each
+//! output element is accumulated exactly as in one sequential product, so the result does not
+//! depend on the thread count. At the training's shapes (100 x 905 x 1358 and the like) the
+//! blocks ran 1.1 to 2 times faster on the 2-core machine than faer's own parallel product in
+//! isolation; in a whole PCD update the two measure the same within the machine's noise.
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
@@ -128,9 +135,67 @@ pub fn gemm(c: &mut Mat, accumulate: bool, a: &Mat, op_a: Op, b: &Mat, op_b: Op,
         c.resize(m, n);
     }
     assert_eq!((c.rows, c.cols), (m, n), "output shape differs");
-    let par = if threads == 1 { Par::Seq } else { Par::rayon(threads) };
     let beta = if accumulate { Accum::Add } else { Accum::Replace };
-    matmul(c.view_mut(), beta, a_view, b_view, alpha, par);
+    let threads = if threads == 0 { rayon::current_num_threads() } else { threads };
+    let macs = m * n * a_view.ncols();
+    if threads <= 1 || macs < SPLIT_MIN_MACS {
+        matmul(c.view_mut(), beta, a_view, b_view, alpha, Par::Seq);
+        clear_upper_registers();
+    } else {
+        split_product(c.view_mut(), beta, a_view, b_view, alpha, threads);
+    }
+}
+
+/// Clears the upper halves of the AVX registers after a product on this thread (VZEROUPPER).
+/// faer's kernels leave them dirty, and the SSE code after them on the same thread (the
+/// sigmoid's `exp`, the sampling) then ran many times slower: on one thread, a PCD update of
+/// the command RBM took 3 ms instead of 0.16.
+fn clear_upper_registers() {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked just above.
+        unsafe { std::arch::x86_64::_mm256_zeroupper() }
+    }
+}
+
+/// Products smaller than this many multiply-adds run on one thread: a split costs more.
+const SPLIT_MIN_MACS: usize = 1 << 20;
+/// Blocks are whole multiples of this many columns or rows (the products' register tiles).
+const SPLIT_ALIGN: usize = 16;
+
+/// `c = alpha * a * b (+ c)` in `parts` blocks of `c`'s columns or rows, one per task.
+fn split_product(c: MatMut<'_, f32>, beta: Accum, a: MatRef<'_, f32>, b: MatRef<'_, f32>, alpha: f32, parts: usize) {
+    let by_columns = c.ncols() >= c.nrows();
+    let len = if by_columns { c.ncols() } else { c.nrows() };
+    let block = len.div_ceil(parts).next_multiple_of(SPLIT_ALIGN).max(SPLIT_ALIGN);
+    rayon::scope(|s| {
+        let (mut c, mut a, mut b) = (c, a, b);
+        loop {
+            let len = if by_columns { c.ncols() } else { c.nrows() };
+            if len <= block {
+                matmul(c, beta, a, b, alpha, Par::Seq);
+                clear_upper_registers();
+                break;
+            }
+            if by_columns {
+                let (c0, c1) = c.split_at_col_mut(block);
+                let (b0, b1) = b.split_at_col(block);
+                s.spawn(move |_| {
+                    matmul(c0, beta, a, b0, alpha, Par::Seq);
+                    clear_upper_registers();
+                });
+                (c, b) = (c1, b1);
+            } else {
+                let (c0, c1) = c.split_at_row_mut(block);
+                let (a0, a1) = a.split_at_row(block);
+                s.spawn(move |_| {
+                    matmul(c0, beta, a0, b, alpha, Par::Seq);
+                    clear_upper_registers();
+                });
+                (c, a) = (c1, a1);
+            }
+        }
+    });
 }
 
 #[cfg(test)]
@@ -161,5 +226,29 @@ mod tests {
         gemm(&mut c, true, &a, Op::T, &b, Op::T, -1.0, 1);
         assert!(c.data.iter().all(|&x| x == 0.0));
         assert_eq!(a.transposed().transposed(), a);
+    }
+
+    /// Split over threads, a product is the same bits as on one thread, for shapes split by
+    /// columns and by rows, into blocks that are and are not whole register tiles.
+    #[test]
+    fn split_products_are_the_sequential_bits() {
+        let value = |i: usize| ((i * 2_654_435_761) % 1999) as f32 / 999.0 - 1.0;
+        let mat = |r, c, seed| Mat::from_vec(r, c, (0..r * c).map(|i| value(i + seed)).collect());
+        for (m, k, n, op_a, op_b) in
+            [(100, 905, 130, Op::N, Op::N), (37, 300, 517, Op::N, Op::T), (905, 100, 258, Op::T, Op::N), (601, 33, 70, Op::N, Op::N)]
+        {
+            let a = if op_a == Op::N { mat(m, k, 1) } else { mat(k, m, 1) };
+            let b = if op_b == Op::N { mat(k, n, 7) } else { mat(n, k, 7) };
+            let mut one = mat(m, n, 3);
+            gemm(&mut one, true, &a, op_a, &b, op_b, 0.5, 1);
+            for threads in [2, 3, 5] {
+                let mut split = mat(m, n, 3);
+                gemm(&mut split, true, &a, op_a, &b, op_b, 0.5, threads);
+                assert!(
+                    one.data.iter().zip(&split.data).all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "{m}x{k}x{n} on {threads} threads"
+                );
+            }
+        }
     }
 }

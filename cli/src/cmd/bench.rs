@@ -39,7 +39,47 @@ enum What {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+        /// Also time the same PCD updates written with numpy (python3 with numpy, whose BLAS
+        /// is OpenBLAS in the pip wheels: `pip install numpy`), in the same run and on as many
+        /// threads, and give each update's time as a ratio to it. Skipped with a note when
+        /// python3 or numpy is missing.
+        #[arg(long, value_enum, default_value = "numpy")]
+        reference: Reference,
     },
+}
+
+/// What `mmae bench train` compares its PCD updates with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Reference {
+    /// The same update with numpy (`cli/src/cmd/bench_train_reference.py`).
+    Numpy,
+    /// Nothing.
+    None,
+}
+
+/// The numpy reference's source, run with `python3 -c`.
+const NUMPY_REFERENCE: &str = include_str!("bench_train_reference.py");
+
+/// Runs the numpy reference for `specs` (`name:visible:hidden:batch:chains:gibbs:kind`) on
+/// `threads` BLAS threads; its JSON, or why it could not run.
+fn numpy_reference(specs: &[String], repeats: usize, threads: usize) -> Result<serde_json::Value, String> {
+    let threads = threads.to_string();
+    let out = std::process::Command::new("python3")
+        .arg("-c")
+        .arg(NUMPY_REFERENCE)
+        .arg(repeats.to_string())
+        .args(specs)
+        .env("OPENBLAS_NUM_THREADS", &threads)
+        .env("OMP_NUM_THREADS", &threads)
+        .env("MKL_NUM_THREADS", &threads)
+        .output()
+        .map_err(|e| format!("cannot run python3: {e}"))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let last = err.lines().last().unwrap_or("").trim();
+        return Err(format!("the numpy reference failed ({last}); `pip install numpy` provides it"));
+    }
+    serde_json::from_slice(&out.stdout).map_err(|e| format!("the numpy reference printed no JSON: {e}"))
 }
 
 fn median_ms(repeats: usize, mut f: impl FnMut()) -> f64 {
@@ -56,11 +96,11 @@ fn median_ms(repeats: usize, mut f: impl FnMut()) -> f64 {
 }
 
 pub fn run(args: Args) -> Result<()> {
-    let (repeats, threads, json) = match args.what {
+    let (repeats, threads, json, reference) = match args.what {
         What::Engine(a) => return super::bench_engine::run(a),
         What::Stack(a) => return super::bench_stack::run(a),
         What::Eval(a) => return super::bench_eval::run(a),
-        What::Train { repeats, threads, json } => (repeats, threads, json),
+        What::Train { repeats, threads, json, reference } => (repeats, threads, json, reference),
     };
     let config = TrainConfig::default();
     let threads_used = if threads == 0 { faer::get_global_parallelism().degree() } else { threads };
@@ -71,6 +111,14 @@ pub fn run(args: Args) -> Result<()> {
         ("command", Visible::Gaussian, 10, &config.command_rbm),
         ("joint", Visible::Binary, config.laser_rbm.hidden + config.command_rbm.hidden, &config.joint_rbm),
     ];
+    let specs: Vec<String> = stages
+        .iter()
+        .map(|(name, visible, n_visible, stage)| {
+            let kind = if *visible == Visible::Binary { "binary" } else { "gaussian" };
+            let p = &stage.pcd;
+            format!("{name}:{n_visible}:{}:{}:{}:{}:{kind}", stage.hidden, p.batch_size, p.chains, p.gibbs_steps)
+        })
+        .collect();
     let mut rbms = Vec::new();
     for (name, visible, n_visible, stage) in stages {
         let mut rbm = Rbm::new(visible, n_visible, stage.hidden, &stage.pcd, &mut rng);
@@ -115,8 +163,27 @@ pub fn run(args: Args) -> Result<()> {
         });
         steps.push((name, ms));
     }
+    // After the Rust timings, on the same threads, so both see the same machine.
+    let reference = match reference {
+        Reference::Numpy => Some(numpy_reference(&specs, repeats, threads_used)),
+        Reference::None => None,
+    };
+    let reference_ms = |name: &str| match &reference {
+        Some(Ok(r)) => r["pcd_update_ms"][name].as_f64(),
+        _ => None,
+    };
+    let ratios: serde_json::Map<String, serde_json::Value> = pcd
+        .iter()
+        .filter_map(|(n, ms)| reference_ms(n).map(|r| (n.to_string(), serde_json::json!(ms / r))))
+        .collect();
     if json {
         let obj = serde_json::json!({
+            "reference": match &reference {
+                Some(Ok(r)) => r.clone(),
+                Some(Err(why)) => serde_json::json!({"error": why}),
+                None => serde_json::Value::Null,
+            },
+            "pcd_ratio_to_reference": ratios,
             "pcd_update_ms": pcd.iter().map(|(n, ms)| (n.to_string(), serde_json::json!(ms))).collect::<serde_json::Map<_, _>>(),
             "finetune_step_ms": steps.iter().map(|(n, ms)| (n.to_string(), serde_json::json!(ms))).collect::<serde_json::Map<_, _>>(),
             "threads": threads_used,
@@ -127,7 +194,15 @@ pub fn run(args: Args) -> Result<()> {
     } else {
         println!("medians of {repeats} runs on {threads_used} threads, minibatch 100 (faer matrix products)");
         for (n, ms) in &pcd {
-            println!("PCD update, {n:<7} RBM: {ms:8.2} ms");
+            match reference_ms(n) {
+                Some(r) => println!("PCD update, {n:<7} RBM: {ms:8.2} ms   numpy {r:8.2} ms, ratio {:.2}", ms / r),
+                None => println!("PCD update, {n:<7} RBM: {ms:8.2} ms"),
+            }
+        }
+        match &reference {
+            Some(Ok(r)) => println!("numpy {} with {} on {threads_used} threads", r["numpy"], r["blas"]),
+            Some(Err(why)) => println!("no numpy reference: {why}"),
+            None => {}
         }
         for (n, ms) in &steps {
             println!("fine-tuning step, {n}: {ms:8.2} ms (forward, backward, update)");
