@@ -3,9 +3,10 @@
 //! Each tick has three phases over the batch of running trials: every trial takes its scan
 //! (the laser's ray casting, split over the cores), the policies answer, and every robot moves
 //! (the kinematics and collision tests, split over the cores). Trials of the engine alone that
-//! share a model, mode, precision and confidence threshold share a [`BatchEngine`] per core,
-//! which reads each weight once per tick for all of its robots and gives each robot the
-//! command its own engine would, bit for bit; a trial through the controller core (the
+//! share a model, mode, precision and confidence threshold share a pool of [`BatchEngine`]s
+//! (one, when there are at least as many pools as cores; the engines are shared among the
+//! cores by their work), each of which reads each weight once per tick for all of its robots
+//! and gives each robot the command its own engine would, bit for bit; a trial through the controller core (the
 //! dropout policy) keeps its own core and engine. A trial that ends leaves the batch and the
 //! next waiting trial joins it, so the batch holds at most [`MAX_BATCH`] trials and shrinks as
 //! the last ones finish. Every trial runs exactly the operations, in the same order, that
@@ -35,7 +36,7 @@ enum Brain {
     Batched { pool: usize, engine: usize, robot: usize },
 }
 
-/// The batched engines of one model, mode, precision and confidence: one per core.
+/// The batched engines of one model, mode, precision and confidence.
 struct Pool {
     /// The model's address: the same loaded model, not merely equal weights.
     model: usize,
@@ -95,6 +96,7 @@ pub fn run_batched<'a>(
 ) -> Result<(Vec<TrialRecord>, LockstepStats)> {
     let threads = threads.max(1);
     let max_batch = max_batch.max(1);
+    let engines_per_pool = engines_per_pool(jobs, threads);
     let mut pools: Vec<Pool> = Vec::new();
     let mut stats = LockstepStats::default();
     // The longest trials join first, so that the batch does not end with one long trial alone.
@@ -112,7 +114,7 @@ pub fn run_batched<'a>(
             let brain = if job.dropout_policy {
                 Brain::Own(Box::new(job.driver()?))
             } else {
-                join_pool(&mut pools, job, threads, max_batch)?
+                join_pool(&mut pools, job, engines_per_pool, max_batch)?
             };
             let governor = (job.safety && matches!(brain, Brain::Batched { .. })).then(|| Governor::new(&job.body));
             batch.push(Lane { index, job, run, brain, log, governor, command: VelocityCommand::STOP, reported: 0 });
@@ -178,22 +180,41 @@ pub fn run_batched<'a>(
     Ok((results.into_iter().map(|r| r.expect("every job ran")).collect(), stats))
 }
 
-/// A window for `job` in the pool of its model and settings (made on first use, one engine
-/// per core), on the engine with the fewest robots.
-fn join_pool(pools: &mut Vec<Pool>, job: &Job<'_>, threads: usize, max_batch: usize) -> Result<Brain> {
-    let model = std::ptr::from_ref(job.model) as usize;
-    let confidence = job.confidence.map(f32::to_bits);
+/// What makes trials share a pool: the model's address, mode, precision and confidence.
+type PoolKey = (usize, Mode, Precision, Option<u32>);
+
+fn pool_key(job: &Job<'_>) -> PoolKey {
+    (std::ptr::from_ref(job.model) as usize, job.mode, job.precision, job.confidence.map(f32::to_bits))
+}
+
+/// Batched engines per pool: one when there are at least as many pools as cores, so that each
+/// tick reads each model's weights once (the engine phase is bound by that memory traffic),
+/// else enough to give every core an engine.
+fn engines_per_pool(jobs: &[Job<'_>], threads: usize) -> usize {
+    let mut keys: Vec<PoolKey> = Vec::new();
+    for key in jobs.iter().filter(|j| !j.dropout_policy).map(pool_key) {
+        if !keys.contains(&key) {
+            keys.push(key);
+        }
+    }
+    (threads / keys.len().max(1)).max(1)
+}
+
+/// A window for `job` in the pool of its model and settings (made on first use, with
+/// `engines` engines), on the engine with the fewest robots.
+fn join_pool(pools: &mut Vec<Pool>, job: &Job<'_>, engines: usize, max_batch: usize) -> Result<Brain> {
+    let (model, _, _, confidence) = pool_key(job);
     let pool = match pools.iter().position(|p| {
         p.model == model && p.mode == job.mode && p.precision == job.precision && p.confidence == confidence
     }) {
         Some(p) => p,
         None => {
             let config = engine_config(job.mode, job.precision, job.confidence);
-            let engines = (0..threads)
+            let engines = (0..engines)
                 .map(|_| BatchEngine::from_model(job.model, config, max_batch))
                 .collect::<Result<Vec<_>, _>>()
                 .map_err(|e| anyhow!("{} engine: {e}", job.mode.label()))?;
-            let free = (0..threads).map(|_| (0..max_batch).rev().collect()).collect();
+            let free = (0..engines.len()).map(|_| (0..max_batch).rev().collect()).collect();
             pools.push(Pool { model, mode: job.mode, precision: job.precision, confidence, engines, free });
             pools.len() - 1
         }
@@ -219,8 +240,8 @@ struct Unit<'e> {
     out: Vec<Output>,
 }
 
-/// Steps every batched engine for its lanes of `batch` (the engines split over the cores) and
-/// sets those lanes' commands; returns how many lanes it stepped.
+/// Steps every batched engine for its lanes of `batch` (the engines shared among the cores by
+/// their work) and sets those lanes' commands; returns how many lanes it stepped.
 fn step_pools(pools: &mut [Pool], batch: &mut [Lane<'_, '_>], threads: usize) -> usize {
     let mut units: Vec<Unit<'_>> = Vec::new();
     let mut index: Vec<Vec<usize>> = Vec::new();
@@ -258,7 +279,47 @@ fn step_pools(pools: &mut [Pool], batch: &mut [Lane<'_, '_>], threads: usize) ->
         }
     }
     units.retain(|u| !u.lanes.is_empty());
-    on_every_core(&mut units, threads, |unit| {
+    // Each core a share of the engines of about equal work: a pass over an engine's weights
+    // costs about as much as a few of its robots' products (the weights stream from memory).
+    let work = |u: &Unit<'_>| {
+        let (h1, c1, j) = u.engine.hidden_sizes();
+        (u.robots.len() + STREAM_ROBOTS) * (BEAMS * FRAMES * h1 + (h1 + c1) * j)
+    };
+    let mut units = balance(units, threads, work);
+    on_every_core(&mut units, threads, |share| {
+        share.iter_mut().for_each(|unit| step_unit(unit));
+    });
+    let units: Vec<Unit<'_>> = units.into_iter().flatten().collect();
+    let mut stepped = 0;
+    for unit in &units {
+        for (&k, out) in unit.lanes.iter().zip(&unit.out) {
+            batch[k].command = VelocityCommand::new(out.linear_mps as f64, out.angular_rps as f64);
+            stepped += 1;
+        }
+    }
+    stepped
+}
+
+/// Robots whose products cost about what one pass over an engine's weights costs.
+const STREAM_ROBOTS: usize = 8;
+
+/// `items` in `parts` shares of about equal `work` (the largest first, each to the lightest
+/// share so far).
+fn balance<T>(mut items: Vec<T>, parts: usize, work: impl Fn(&T) -> usize) -> Vec<Vec<T>> {
+    items.sort_by_key(|i| std::cmp::Reverse(work(i)));
+    let mut shares: Vec<(usize, Vec<T>)> = (0..parts.max(1)).map(|_| (0, Vec::new())).collect();
+    for item in items {
+        let w = work(&item);
+        let lightest = shares.iter_mut().min_by_key(|(load, _)| *load).expect("at least one share");
+        lightest.0 += w;
+        lightest.1.push(item);
+    }
+    shares.into_iter().map(|(_, s)| s).filter(|s| !s.is_empty()).collect()
+}
+
+/// Steps one engine: its robots' scans in, their commands into `unit.out`.
+fn step_unit(unit: &mut Unit<'_>) {
+    {
         for (&robot, scan) in unit.robots.iter().zip(&unit.scans) {
             match scan {
                 // A rejected scan enters as missing inside the engine; the simulator never
@@ -276,15 +337,7 @@ fn step_pools(pools: &mut [Pool], batch: &mut [Lane<'_, '_>], threads: usize) ->
         if !masked.is_empty() {
             unit.engine.step_masked(masked, &unit.masks, masked_out);
         }
-    });
-    let mut stepped = 0;
-    for unit in &units {
-        for (&k, out) in unit.lanes.iter().zip(&unit.out) {
-            batch[k].command = VelocityCommand::new(out.linear_mps as f64, out.angular_rps as f64);
-            stepped += 1;
-        }
     }
-    stepped
 }
 
 /// The scan a trial's controller receives this tick, as [`Driver`] takes it.
