@@ -6,10 +6,10 @@
 //! share a model, mode, precision and confidence threshold share a pool of [`BatchEngine`]s
 //! (one, when there are at least as many pools as cores; the engines are shared among the
 //! cores by their work), each of which reads each weight once per tick for all of its robots
-//! and gives each robot the command its own engine would, bit for bit; a trial through the controller core (the
-//! dropout policy) keeps its own core and engine. A trial that ends leaves the batch and the
-//! next waiting trial joins it, so the batch holds at most [`MAX_BATCH`] trials and shrinks as
-//! the last ones finish. Every trial runs exactly the operations, in the same order, that
+//! and gives each robot the command its own engine would, bit for bit; a trial through the
+//! controller core (the dropout policy) keeps its own core and engine. A trial that ends
+//! leaves the batch and the next waiting trial joins it, so the batch holds at most
+//! [`MAX_BATCH`] trials and shrinks as the last ones finish. Every trial runs exactly the operations, in the same order, that
 //! [`crate::runner::run_job`] runs for it, so the results are the per-trial runner's bit for
 //! bit.
 
@@ -319,24 +319,22 @@ fn balance<T>(mut items: Vec<T>, parts: usize, work: impl Fn(&T) -> usize) -> Ve
 
 /// Steps one engine: its robots' scans in, their commands into `unit.out`.
 fn step_unit(unit: &mut Unit<'_>) {
-    {
-        for (&robot, scan) in unit.robots.iter().zip(&unit.scans) {
-            match scan {
-                // A rejected scan enters as missing inside the engine; the simulator never
-                // produces one.
-                Some(ranges) => {
-                    let _ = unit.engine.push_scan(robot, ranges);
-                }
-                None => unit.engine.push_missing(robot),
+    for (&robot, scan) in unit.robots.iter().zip(&unit.scans) {
+        match scan {
+            // A rejected scan enters as missing inside the engine; the simulator never
+            // produces one.
+            Some(ranges) => {
+                let _ = unit.engine.push_scan(robot, ranges);
             }
+            None => unit.engine.push_missing(robot),
         }
-        unit.out.resize(unit.robots.len(), Output::default());
-        let (plain, masked) = unit.robots.split_at(unit.unmasked);
-        let (plain_out, masked_out) = unit.out.split_at_mut(unit.unmasked);
-        unit.engine.step(plain, plain_out);
-        if !masked.is_empty() {
-            unit.engine.step_masked(masked, &unit.masks, masked_out);
-        }
+    }
+    unit.out.resize(unit.robots.len(), Output::default());
+    let (plain, masked) = unit.robots.split_at(unit.unmasked);
+    let (plain_out, masked_out) = unit.out.split_at_mut(unit.unmasked);
+    unit.engine.step(plain, plain_out);
+    if !masked.is_empty() {
+        unit.engine.step_masked(masked, &unit.masks, masked_out);
     }
 }
 

@@ -234,9 +234,12 @@ mod tests {
     fn split_products_are_the_sequential_bits() {
         let value = |i: usize| ((i * 2_654_435_761) % 1999) as f32 / 999.0 - 1.0;
         let mat = |r, c, seed| Mat::from_vec(r, c, (0..r * c).map(|i| value(i + seed)).collect());
-        for (m, k, n, op_a, op_b) in
-            [(100, 905, 130, Op::N, Op::N), (37, 300, 517, Op::N, Op::T), (905, 100, 258, Op::T, Op::N), (601, 33, 70, Op::N, Op::N)]
-        {
+        for (m, k, n, op_a, op_b) in [
+            (100, 905, 130, Op::N, Op::N),
+            (37, 300, 517, Op::N, Op::T),
+            (905, 100, 258, Op::T, Op::N),
+            (601, 33, 70, Op::N, Op::N),
+        ] {
             let a = if op_a == Op::N { mat(m, k, 1) } else { mat(k, m, 1) };
             let b = if op_b == Op::N { mat(k, n, 7) } else { mat(n, k, 7) };
             let mut one = mat(m, n, 3);

@@ -172,10 +172,8 @@ pub fn run(args: Args) -> Result<()> {
         Some(Ok(r)) => r["pcd_update_ms"][name].as_f64(),
         _ => None,
     };
-    let ratios: serde_json::Map<String, serde_json::Value> = pcd
-        .iter()
-        .filter_map(|(n, ms)| reference_ms(n).map(|r| (n.to_string(), serde_json::json!(ms / r))))
-        .collect();
+    let ratios: serde_json::Map<String, serde_json::Value> =
+        pcd.iter().filter_map(|(n, ms)| reference_ms(n).map(|r| (n.to_string(), serde_json::json!(ms / r)))).collect();
     if json {
         let obj = serde_json::json!({
             "reference": match &reference {
