@@ -233,3 +233,29 @@ fn building_world_is_generated_and_driven_in() {
     let text = ok(&["worlds", "generate", "--seed", "3", "--out", "n"], p);
     assert!(text.contains("features"), "{text}");
 }
+
+/// `mmae bench train` times each PCD update and fine-tuning step, and the same updates written
+/// with numpy beside them: their ratios when python3 has numpy, else a note that says why.
+#[test]
+fn bench_train_times_the_updates_beside_the_numpy_reference_or_says_why_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = ok(&["bench", "train", "--repeats", "1", "--threads", "1", "--json"], dir.path());
+    let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    for rbm in ["laser", "command", "joint"] {
+        assert!(v["pcd_update_ms"][rbm].as_f64().is_some_and(|ms| ms > 0.0), "{v}");
+    }
+    assert!(v["finetune_step_ms"]["smae"].as_f64().is_some_and(|ms| ms > 0.0), "{v}");
+    match v["reference"]["pcd_update_ms"]["laser"].as_f64() {
+        Some(numpy) => {
+            let ratio = v["pcd_ratio_to_reference"]["laser"].as_f64().unwrap();
+            assert!((ratio - v["pcd_update_ms"]["laser"].as_f64().unwrap() / numpy).abs() < 1e-9, "{v}");
+        }
+        None => {
+            let why = v["reference"]["error"].as_str().unwrap_or_default();
+            assert!(why.contains("python3") || why.contains("numpy"), "{v}");
+        }
+    }
+    let none = ok(&["bench", "train", "--repeats", "1", "--threads", "1", "--json", "--reference", "none"], dir.path());
+    let v: serde_json::Value = serde_json::from_str(none.trim()).unwrap();
+    assert!(v["reference"].is_null() && v["pcd_ratio_to_reference"].as_object().is_some_and(|m| m.is_empty()), "{v}");
+}
