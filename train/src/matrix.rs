@@ -139,8 +139,7 @@ pub fn gemm(c: &mut Mat, accumulate: bool, a: &Mat, op_a: Op, b: &Mat, op_b: Op,
     let threads = if threads == 0 { rayon::current_num_threads() } else { threads };
     let macs = m * n * a_view.ncols();
     if threads <= 1 || macs < SPLIT_MIN_MACS {
-        matmul(c.view_mut(), beta, a_view, b_view, alpha, Par::Seq);
-        clear_upper_registers();
+        sequential(c.view_mut(), beta, a_view, b_view, alpha);
     } else {
         split_product(c.view_mut(), beta, a_view, b_view, alpha, threads);
     }
@@ -170,32 +169,25 @@ fn split_product(c: MatMut<'_, f32>, beta: Accum, a: MatRef<'_, f32>, b: MatRef<
     let block = len.div_ceil(parts).next_multiple_of(SPLIT_ALIGN).max(SPLIT_ALIGN);
     rayon::scope(|s| {
         let (mut c, mut a, mut b) = (c, a, b);
-        loop {
-            let len = if by_columns { c.ncols() } else { c.nrows() };
-            if len <= block {
-                matmul(c, beta, a, b, alpha, Par::Seq);
-                clear_upper_registers();
-                break;
-            }
+        while (if by_columns { c.ncols() } else { c.nrows() }) > block {
+            let (c0, a0, b0);
             if by_columns {
-                let (c0, c1) = c.split_at_col_mut(block);
-                let (b0, b1) = b.split_at_col(block);
-                s.spawn(move |_| {
-                    matmul(c0, beta, a, b0, alpha, Par::Seq);
-                    clear_upper_registers();
-                });
-                (c, b) = (c1, b1);
+                ((c0, c), (b0, b)) = (c.split_at_col_mut(block), b.split_at_col(block));
+                a0 = a;
             } else {
-                let (c0, c1) = c.split_at_row_mut(block);
-                let (a0, a1) = a.split_at_row(block);
-                s.spawn(move |_| {
-                    matmul(c0, beta, a0, b, alpha, Par::Seq);
-                    clear_upper_registers();
-                });
-                (c, a) = (c1, a1);
+                ((c0, c), (a0, a)) = (c.split_at_row_mut(block), a.split_at_row(block));
+                b0 = b;
             }
+            s.spawn(move |_| sequential(c0, beta, a0, b0, alpha));
         }
+        sequential(c, beta, a, b, alpha);
     });
+}
+
+/// `c = alpha * a * b (+ c)` on this thread, its AVX registers cleared after.
+fn sequential(c: MatMut<'_, f32>, beta: Accum, a: MatRef<'_, f32>, b: MatRef<'_, f32>, alpha: f32) {
+    matmul(c, beta, a, b, alpha, Par::Seq);
+    clear_upper_registers();
 }
 
 #[cfg(test)]
