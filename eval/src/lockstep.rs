@@ -3,11 +3,11 @@
 //! Each tick has three phases over the batch of running trials: every trial takes its scan
 //! (the laser's ray casting, split over the cores), the policies answer, and every robot moves
 //! (the kinematics and collision tests, split over the cores). Trials of the engine alone that
-//! share a model, mode, precision and confidence threshold share a pool of [`BatchEngine`]s
-//! (one, when there are at least as many pools as cores; the engines are shared among the
-//! cores by their work), each of which reads each weight once per tick for all of its robots
-//! and gives each robot the command its own engine would, bit for bit; a trial through the
-//! controller core (the dropout policy) keeps its own core and engine. A trial that ends
+//! share a model, mode, precision and confidence threshold share a [`BatchEngine`], whose
+//! products are split over the cores by their outputs: each tick, each core reads its share
+//! of the weights once for all of the engine's robots, and each robot gets the command its
+//! own engine would give, bit for bit. A trial through the controller core (the dropout
+//! policy) keeps its own core and engine. A trial that ends
 //! leaves the batch and the next waiting trial joins it, so the batch holds at most
 //! [`MAX_BATCH`] trials and shrinks as the last ones finish. Every trial runs exactly the operations, in the same order, that
 //! [`crate::runner::run_job`] runs for it, so the results are the per-trial runner's bit for
@@ -19,9 +19,10 @@ use crate::progress::Progress;
 use crate::runner::{Job, PROGRESS_EVERY, RunObserver, StepLog, finish_trial};
 use crate::trial::TrialRecord;
 use anyhow::{Result, anyhow};
-use mmae_engine::{BEAMS, BatchEngine, FRAMES, Mode, Output, Precision};
+use mmae_engine::{BEAMS, BatchEngine, FRAMES, Mode, Output, Parallel, Precision};
 use mmae_sim::robot::VelocityCommand;
 use mmae_sim::trial::{Policy, TrialObserver, TrialRun};
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// The most trials stepped together: enough to keep every core busy, few enough that their
@@ -32,20 +33,30 @@ pub const MAX_BATCH: usize = 64;
 enum Brain {
     /// Its own policy (the controller core with the dropout policy).
     Own(Box<Driver>),
-    /// A robot of a shared batched engine: `pools[pool].engines[engine]`, window `robot`.
-    Batched { pool: usize, engine: usize, robot: usize },
+    /// A robot of a shared batched engine: `pools[pool].engine`, window `robot`.
+    Batched { pool: usize, robot: usize },
 }
 
-/// The batched engines of one model, mode, precision and confidence.
+/// The batched engine of one model, mode, precision and confidence.
 struct Pool {
-    /// The model's address: the same loaded model, not merely equal weights.
-    model: usize,
-    mode: Mode,
-    precision: Precision,
-    confidence: Option<u32>,
-    engines: Vec<BatchEngine>,
-    /// Free windows of each engine.
-    free: Vec<Vec<usize>>,
+    key: PoolKey,
+    engine: BatchEngine,
+    /// Its free windows.
+    free: Vec<usize>,
+}
+
+/// The cores of the run: a batched engine's products split into one part per thread of the
+/// run's rayon pool.
+struct Cores(usize);
+
+impl Parallel for Cores {
+    fn parts(&self) -> usize {
+        self.0
+    }
+
+    fn each<T: Send>(&self, items: &mut [T], work: &(dyn Fn(&mut T) + Sync)) {
+        items.par_iter_mut().with_max_len(1).for_each(work);
+    }
 }
 
 /// What the lockstep runner measured.
@@ -95,8 +106,23 @@ pub fn run_batched<'a>(
     observer: &dyn RunObserver,
 ) -> Result<(Vec<TrialRecord>, LockstepStats)> {
     let threads = threads.max(1);
-    let max_batch = max_batch.max(1);
-    let engines_per_pool = engines_per_pool(jobs, threads);
+    let cores = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("lockstep-{i}"))
+        .build()
+        .map_err(|e| anyhow!("starting {threads} lockstep threads: {e}"))?;
+    // Every phase's parallel work is forked from inside the pool, so its threads take it at once.
+    cores.install(|| lockstep(jobs, threads, max_batch.max(1), progress, observer))
+}
+
+/// [`run_batched`] on the current rayon pool of `threads` threads.
+fn lockstep<'a>(
+    jobs: &'a [Job<'a>],
+    threads: usize,
+    max_batch: usize,
+    progress: &Progress,
+    observer: &dyn RunObserver,
+) -> Result<(Vec<TrialRecord>, LockstepStats)> {
     let mut pools: Vec<Pool> = Vec::new();
     let mut stats = LockstepStats::default();
     // The longest trials join first, so that the batch does not end with one long trial alone.
@@ -114,7 +140,7 @@ pub fn run_batched<'a>(
             let brain = if job.dropout_policy {
                 Brain::Own(Box::new(job.driver()?))
             } else {
-                join_pool(&mut pools, job, engines_per_pool, max_batch)?
+                join_pool(&mut pools, job, max_batch)?
             };
             let governor = (job.safety && matches!(brain, Brain::Batched { .. })).then(|| Governor::new(&job.body));
             batch.push(Lane { index, job, run, brain, log, governor, command: VelocityCommand::STOP, reported: 0 });
@@ -124,8 +150,8 @@ pub fn run_batched<'a>(
         while k < batch.len() {
             if batch[k].run.is_finished() {
                 let lane = batch.remove(k);
-                if let Brain::Batched { pool, engine, robot } = lane.brain {
-                    pools[pool].free[engine].push(robot);
+                if let Brain::Batched { pool, robot } = lane.brain {
+                    pools[pool].free.push(robot);
                 }
                 progress.ticks(ticks_of(lane.job.cap_s).saturating_sub(lane.reported));
                 progress.trial_done();
@@ -180,55 +206,35 @@ pub fn run_batched<'a>(
     Ok((results.into_iter().map(|r| r.expect("every job ran")).collect(), stats))
 }
 
-/// What makes trials share a pool: the model's address, mode, precision and confidence.
+/// What makes trials share a pool: the model's address (the same loaded model, not merely
+/// equal weights), mode, precision and confidence.
 type PoolKey = (usize, Mode, Precision, Option<u32>);
 
 fn pool_key(job: &Job<'_>) -> PoolKey {
     (std::ptr::from_ref(job.model) as usize, job.mode, job.precision, job.confidence.map(f32::to_bits))
 }
 
-/// Batched engines per pool: one when there are at least as many pools as cores, so that each
-/// tick reads each model's weights once (the engine phase is bound by that memory traffic),
-/// else enough to give every core an engine.
-fn engines_per_pool(jobs: &[Job<'_>], threads: usize) -> usize {
-    let mut keys: Vec<PoolKey> = Vec::new();
-    for key in jobs.iter().filter(|j| !j.dropout_policy).map(pool_key) {
-        if !keys.contains(&key) {
-            keys.push(key);
-        }
-    }
-    (threads / keys.len().max(1)).max(1)
-}
-
-/// A window for `job` in the pool of its model and settings (made on first use, with
-/// `engines` engines), on the engine with the fewest robots.
-fn join_pool(pools: &mut Vec<Pool>, job: &Job<'_>, engines: usize, max_batch: usize) -> Result<Brain> {
-    let (model, _, _, confidence) = pool_key(job);
-    let pool = match pools.iter().position(|p| {
-        p.model == model && p.mode == job.mode && p.precision == job.precision && p.confidence == confidence
-    }) {
+/// A window for `job` in the batched engine of its model and settings (made on first use).
+fn join_pool(pools: &mut Vec<Pool>, job: &Job<'_>, max_batch: usize) -> Result<Brain> {
+    let key = pool_key(job);
+    let pool = match pools.iter().position(|p| p.key == key) {
         Some(p) => p,
         None => {
             let config = engine_config(job.mode, job.precision, job.confidence);
-            let engines = (0..engines)
-                .map(|_| BatchEngine::from_model(job.model, config, max_batch))
-                .collect::<Result<Vec<_>, _>>()
+            let engine = BatchEngine::from_model(job.model, config, max_batch)
                 .map_err(|e| anyhow!("{} engine: {e}", job.mode.label()))?;
-            let free = (0..engines.len()).map(|_| (0..max_batch).rev().collect()).collect();
-            pools.push(Pool { model, mode: job.mode, precision: job.precision, confidence, engines, free });
+            pools.push(Pool { key, engine, free: (0..max_batch).rev().collect() });
             pools.len() - 1
         }
     };
     let p = &mut pools[pool];
-    let engine = (0..p.free.len()).max_by_key(|&e| p.free[e].len()).expect("an engine per core");
-    let robot = p.free[engine].pop().expect("a pool has a window for every trial of the batch");
-    p.engines[engine].reset(robot);
-    Ok(Brain::Batched { pool, engine, robot })
+    let robot = p.free.pop().expect("a pool has a window for every trial of the batch");
+    p.engine.reset(robot);
+    Ok(Brain::Batched { pool, robot })
 }
 
 /// One batched engine's work of a tick: its robots' scans in, their commands out.
-struct Unit<'e> {
-    engine: &'e mut BatchEngine,
+struct Unit {
     /// Lanes (places in the batch) and their robots, unmasked first, then masked.
     lanes: Vec<usize>,
     robots: Vec<usize>,
@@ -240,35 +246,29 @@ struct Unit<'e> {
     out: Vec<Output>,
 }
 
-/// Steps every batched engine for its lanes of `batch` (the engines shared among the cores by
-/// their work) and sets those lanes' commands; returns how many lanes it stepped.
+/// Steps every batched engine for its lanes of `batch`, one engine after the other, each
+/// with its products split over the `threads` cores, and sets those lanes' commands; returns
+/// how many lanes it stepped.
 fn step_pools(pools: &mut [Pool], batch: &mut [Lane<'_, '_>], threads: usize) -> usize {
-    let mut units: Vec<Unit<'_>> = Vec::new();
-    let mut index: Vec<Vec<usize>> = Vec::new();
-    for (p, pool) in pools.iter_mut().enumerate() {
-        index.push(Vec::new());
-        for engine in pool.engines.iter_mut() {
-            index[p].push(units.len());
-            units.push(Unit {
-                engine,
-                lanes: Vec::new(),
-                robots: Vec::new(),
-                unmasked: 0,
-                masks: Vec::new(),
-                scans: Vec::new(),
-                out: Vec::new(),
-            });
-        }
-    }
+    let mut units: Vec<Unit> = (0..pools.len())
+        .map(|_| Unit {
+            lanes: Vec::new(),
+            robots: Vec::new(),
+            unmasked: 0,
+            masks: Vec::new(),
+            scans: Vec::new(),
+            out: Vec::new(),
+        })
+        .collect();
     // Unmasked lanes first, so that each engine steps them in one call and the masked in another.
     for masked in [false, true] {
         for (k, lane) in batch.iter().enumerate() {
-            let Brain::Batched { pool, engine, robot } = lane.brain else { continue };
+            let Brain::Batched { pool, robot } = lane.brain else { continue };
             let mask = lane.job.missing.window_mask();
             if mask.is_some() != masked {
                 continue;
             }
-            let unit = &mut units[index[pool][engine]];
+            let unit = &mut units[pool];
             unit.lanes.push(k);
             unit.robots.push(robot);
             unit.scans.push(received(&lane.job.missing, &lane.run));
@@ -278,20 +278,10 @@ fn step_pools(pools: &mut [Pool], batch: &mut [Lane<'_, '_>], threads: usize) ->
             }
         }
     }
-    units.retain(|u| !u.lanes.is_empty());
-    // Each core a share of the engines of about equal work: a pass over an engine's weights
-    // costs about as much as a few of its robots' products (the weights stream from memory).
-    let work = |u: &Unit<'_>| {
-        let (h1, c1, j) = u.engine.hidden_sizes();
-        (u.robots.len() + STREAM_ROBOTS) * (BEAMS * FRAMES * h1 + (h1 + c1) * j)
-    };
-    let mut units = balance(units, threads, work);
-    on_every_core(&mut units, threads, |share| {
-        share.iter_mut().for_each(|unit| step_unit(unit));
-    });
-    let units: Vec<Unit<'_>> = units.into_iter().flatten().collect();
+    let cores = Cores(threads);
     let mut stepped = 0;
-    for unit in &units {
+    for (pool, unit) in pools.iter_mut().zip(&mut units).filter(|(_, u)| !u.lanes.is_empty()) {
+        step_unit(&mut pool.engine, unit, &cores);
         for (&k, out) in unit.lanes.iter().zip(&unit.out) {
             batch[k].command = VelocityCommand::new(out.linear_mps as f64, out.angular_rps as f64);
             stepped += 1;
@@ -300,41 +290,24 @@ fn step_pools(pools: &mut [Pool], batch: &mut [Lane<'_, '_>], threads: usize) ->
     stepped
 }
 
-/// Robots whose products cost about what one pass over an engine's weights costs.
-const STREAM_ROBOTS: usize = 8;
-
-/// `items` in `parts` shares of about equal `work` (the largest first, each to the lightest
-/// share so far).
-fn balance<T>(mut items: Vec<T>, parts: usize, work: impl Fn(&T) -> usize) -> Vec<Vec<T>> {
-    items.sort_by_key(|i| std::cmp::Reverse(work(i)));
-    let mut shares: Vec<(usize, Vec<T>)> = (0..parts.max(1)).map(|_| (0, Vec::new())).collect();
-    for item in items {
-        let w = work(&item);
-        let lightest = shares.iter_mut().min_by_key(|(load, _)| *load).expect("at least one share");
-        lightest.0 += w;
-        lightest.1.push(item);
-    }
-    shares.into_iter().map(|(_, s)| s).filter(|s| !s.is_empty()).collect()
-}
-
 /// Steps one engine: its robots' scans in, their commands into `unit.out`.
-fn step_unit(unit: &mut Unit<'_>) {
+fn step_unit(engine: &mut BatchEngine, unit: &mut Unit, cores: &Cores) {
     for (&robot, scan) in unit.robots.iter().zip(&unit.scans) {
         match scan {
             // A rejected scan enters as missing inside the engine; the simulator never
             // produces one.
             Some(ranges) => {
-                let _ = unit.engine.push_scan(robot, ranges);
+                let _ = engine.push_scan(robot, ranges);
             }
-            None => unit.engine.push_missing(robot),
+            None => engine.push_missing(robot),
         }
     }
     unit.out.resize(unit.robots.len(), Output::default());
     let (plain, masked) = unit.robots.split_at(unit.unmasked);
     let (plain_out, masked_out) = unit.out.split_at_mut(unit.unmasked);
-    unit.engine.step(plain, plain_out);
+    engine.step_parallel(cores, plain, plain_out);
     if !masked.is_empty() {
-        unit.engine.step_masked(masked, &unit.masks, masked_out);
+        engine.step_masked_parallel(cores, masked, &unit.masks, masked_out);
     }
 }
 
@@ -343,23 +316,13 @@ fn received(missing: &Missing, run: &TrialRun) -> Option<[f32; BEAMS]> {
     missing.received(run.tick(), run.observation().scan).copied()
 }
 
-/// Applies `f` to every lane, the lanes split into one contiguous part per thread.
+/// Applies `f` to every lane, the lanes split into one contiguous part per thread of the
+/// current rayon pool.
 fn on_every_core<T: Send>(lanes: &mut [T], threads: usize, f: impl Fn(&mut T) + Sync) {
-    let threads = threads.min(lanes.len());
-    if threads <= 1 {
+    if threads <= 1 || lanes.len() <= 1 {
         lanes.iter_mut().for_each(f);
         return;
     }
-    let part = lanes.len().div_ceil(threads);
-    std::thread::scope(|s| {
-        let mut parts = lanes.chunks_mut(part);
-        let mine = parts.next();
-        for other in parts {
-            s.spawn(|| other.iter_mut().for_each(&f));
-        }
-        // The calling thread takes the first part instead of waiting.
-        if let Some(mine) = mine {
-            mine.iter_mut().for_each(&f);
-        }
-    });
+    let part = lanes.len().div_ceil(threads.min(lanes.len()));
+    lanes.par_chunks_mut(part).for_each(|part| part.iter_mut().for_each(&f));
 }

@@ -8,13 +8,20 @@
 //! compute-bound.
 //!
 //! Every output is accumulated in the same order as the single-window kernel accumulates it
-//! (see `kernels::gemm`), and everything around the products (normalisation, command
+//! (see `kernels::gemm_rows`), and everything around the products (normalisation, command
 //! feedback, masking, confidence, limits) is the same code, so each robot's [`Output`] is bit
 //! for bit what its own [`Engine`] would give for the same history.
+//!
+//! On several cores, [`BatchEngine::step_parallel`] splits every product's rows (outputs)
+//! into one part per thread of the caller's [`Parallel`]: each core streams its share of
+//! the weights once for every window, so one pass over the weights serves the whole batch on
+//! all cores. Every output is still accumulated on its own, so the split changes no bit.
 
 use alloc::vec::Vec;
 
 use mmae_weights::{Model, Normalisation};
+
+use core::ops::Range;
 
 use crate::buf::Buf;
 use crate::config::{EngineConfig, Kernel, Mode};
@@ -23,13 +30,141 @@ use crate::engine::{
     feedback, finish, reconstruction_mse,
 };
 use crate::error::{EngineError, ScanError};
-use crate::kernels::{self, Batch, BatchMut, padded};
+use crate::kernels::{self, Batch, BatchMut, LANES, Matrix, padded};
 use crate::window::Window;
 
 /// Windows stepped per pass over the weights. The activations of a block (up to about 5 KiB
 /// a window per layer) must stay in L2 while the weights stream past, so longer lists are
 /// stepped in blocks of this many.
 const BLOCK: usize = 64;
+
+/// Threads for the products of [`BatchEngine::step_parallel`]; the crate has none of its own,
+/// so the caller brings its pool (rayon, scoped threads).
+pub trait Parallel: Sync {
+    /// How many parts each product is split into (at least 1).
+    fn parts(&self) -> usize;
+
+    /// Calls `work` once on every item, possibly on several threads at once, and returns
+    /// when every call has returned.
+    fn each<T: Send>(&self, items: &mut [T], work: &(dyn Fn(&mut T) + Sync));
+}
+
+/// Every product in one part, on the calling thread: [`BatchEngine::step`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct OneThread;
+
+impl Parallel for OneThread {
+    fn parts(&self) -> usize {
+        1
+    }
+
+    fn each<T: Send>(&self, items: &mut [T], work: &(dyn Fn(&mut T) + Sync)) {
+        items.iter_mut().for_each(work);
+    }
+}
+
+/// One part of a split product: which part it is, and its outputs for every window.
+struct Part {
+    index: usize,
+    parts: usize,
+    /// Window `k`'s outputs of this part at `k * len`, `len` the part's share of the outputs.
+    out: Vec<f32>,
+}
+
+/// Part `part` of `parts` of `0..total`, cut at multiples of `align`.
+fn share(total: usize, part: usize, parts: usize, align: usize) -> Range<usize> {
+    let units = total.div_ceil(align);
+    let cut = |p: usize| (units * p / parts * align).min(total);
+    cut(part)..cut(part + 1)
+}
+
+/// Rows of a part of a split `gemm`: a multiple of the AVX2 kernel's row tile.
+const ROW_ALIGN: usize = 6;
+
+/// One product of a step: `W x + bias` (the rows of `gemm`), or `Wᵀ x + bias` (the columns of
+/// `gemm_t`).
+#[derive(Clone, Copy)]
+enum Product<'a> {
+    Rows { m: &'a Matrix, bias: Batch<'a> },
+    Columns { m: &'a Matrix, bias: &'a [f32] },
+}
+
+impl Product<'_> {
+    /// How many outputs a window gets.
+    fn outputs(&self) -> usize {
+        match self {
+            Product::Rows { m, .. } => m.rows,
+            Product::Columns { m, .. } => m.stride,
+        }
+    }
+
+    /// The outputs of part `part` of `parts`.
+    fn share(&self, part: usize, parts: usize) -> Range<usize> {
+        match self {
+            Product::Rows { m, .. } => share(m.rows, part, parts, ROW_ALIGN),
+            Product::Columns { m, .. } => {
+                let c = share(m.stride / LANES, part, parts, 1);
+                c.start * LANES..c.end * LANES
+            }
+        }
+    }
+
+    /// Outputs `range` (from [`Self::share`]) of windows `0..n` into `y`, window `k`'s at
+    /// `k * y.stride`.
+    fn compute(&self, kernel: Kernel, range: Range<usize>, n: usize, x: Batch<'_>, y: BatchMut<'_>) {
+        match *self {
+            Product::Rows { m, bias } => kernels::gemm_rows(kernel, m, range, n, x, bias, y),
+            Product::Columns { m, bias } => {
+                kernels::gemm_t_chunks(kernel, m, range.start / LANES..range.end / LANES, n, x, bias, y)
+            }
+        }
+    }
+}
+
+/// `y = product(x)` for windows `0..n`, then, with `sigmoid = Some(len)`, `sigmoid` of each
+/// window's first `len` outputs. With more than one part, each part computes its share of the
+/// outputs (in `parts[p].out`) on `par`'s threads and the shares are copied into `y`.
+#[allow(clippy::too_many_arguments)]
+fn product<P: Parallel>(
+    par: &P,
+    parts: &mut [Part],
+    kernel: Kernel,
+    product: Product<'_>,
+    n: usize,
+    x: Batch<'_>,
+    y: BatchMut<'_>,
+    sigmoid: Option<usize>,
+) {
+    let activate = |out: &mut [f32], stride: usize, range: Range<usize>| {
+        let Some(len) = sigmoid else { return };
+        let end = range.end.min(len);
+        if range.start < end {
+            for k in 0..n {
+                kernels::sigmoid(kernel, &mut out[k * stride..][..end - range.start]);
+            }
+        }
+    };
+    if parts.len() <= 1 {
+        let stride = y.stride;
+        product.compute(kernel, 0..product.outputs(), n, x, BatchMut { data: &mut *y.data, stride });
+        activate(y.data, stride, 0..product.outputs());
+        return;
+    }
+    par.each(parts, &|part: &mut Part| {
+        let range = product.share(part.index, part.parts);
+        let len = range.len();
+        let out = &mut part.out[..n * len];
+        product.compute(kernel, range.clone(), n, x, BatchMut { data: &mut *out, stride: len });
+        activate(out, len, range);
+    });
+    for part in parts.iter() {
+        let range = product.share(part.index, part.parts);
+        let len = range.len();
+        for k in 0..n {
+            y.data[k * y.stride + range.start..][..len].copy_from_slice(&part.out[k * len..][..len]);
+        }
+    }
+}
 
 /// The activations of one block of windows, each window padded like [`Engine`]'s buffers
 /// so that their padding stays zero.
@@ -52,6 +187,8 @@ struct Scratch {
     decoder_hidden: Buf<f32>,
     /// Confidence: the reconstructed laser windows.
     reconstruction: Buf<f32>,
+    /// The parts of a split product (none until a step is split).
+    parts: Vec<Part>,
 }
 
 /// Padded widths of the activations: `(laser window, H1, C1, J)`.
@@ -62,6 +199,11 @@ fn widths((h1, c1, j): (usize, usize, usize)) -> (usize, usize, usize, usize) {
 /// One vector for every window.
 fn shared(b: &Buf<f32>) -> Batch<'_> {
     Batch { data: b.as_slice(), stride: 0 }
+}
+
+/// Outputs for every window, `stride` apart.
+fn out_of(b: &mut Buf<f32>, stride: usize) -> BatchMut<'_> {
+    BatchMut { data: b.as_mut_slice(), stride }
 }
 
 /// A vector per window, `stride` apart.
@@ -84,7 +226,22 @@ impl Scratch {
             z_command: Buf::zeroed(capacity * pc),
             decoder_hidden: only(confidence, ph),
             reconstruction: only(confidence, pl),
+            parts: Vec::new(),
         }
+    }
+
+    /// `parts` parts (none for one), each with room for any product's share.
+    fn split(&mut self, parts: usize, sizes: (usize, usize, usize)) {
+        let parts = if parts <= 1 { 0 } else { parts };
+        if self.parts.len() == parts {
+            return;
+        }
+        let (pl, ph, pc, pj) = widths(sizes);
+        let widest = pl.max(ph).max(pc).max(pj);
+        // A part's share is at most its fraction of the outputs plus one alignment unit.
+        let len = (widest.div_ceil(parts.max(1)) + LANES.max(ROW_ALIGN)).min(widest);
+        self.parts =
+            (0..parts).map(|index| Part { index, parts, out: alloc::vec![0.0; self.capacity * len] }).collect();
     }
 }
 
@@ -247,7 +404,7 @@ impl BatchEngine {
     ///
     /// Panics if `out.len() != robots.len()` or a robot is out of range.
     pub fn step(&mut self, robots: &[usize], out: &mut [Output]) {
-        self.step_lists(robots, None, out);
+        self.step_lists(&OneThread, robots, None, out);
     }
 
     /// [`Engine::step_masked`] for each listed robot: `missing[i]` (oldest frame first)
@@ -257,10 +414,36 @@ impl BatchEngine {
     /// of range.
     pub fn step_masked(&mut self, robots: &[usize], missing: &[[bool; FRAMES]], out: &mut [Output]) {
         assert_eq!(missing.len(), robots.len(), "step_masked: one mask per listed robot");
-        self.step_lists(robots, Some(missing), out);
+        self.step_lists(&OneThread, robots, Some(missing), out);
     }
 
-    fn step_lists(&mut self, robots: &[usize], missing: Option<&[[bool; FRAMES]]>, out: &mut [Output]) {
+    /// [`step`](Self::step) with every product split into `par.parts()` shares of its
+    /// outputs, computed on `par`'s threads: the same outputs, bit for bit, with each core
+    /// reading only its share of the weights. The first step with a new number of parts
+    /// allocates the parts' buffers.
+    pub fn step_parallel<P: Parallel>(&mut self, par: &P, robots: &[usize], out: &mut [Output]) {
+        self.step_lists(par, robots, None, out);
+    }
+
+    /// [`step_masked`](Self::step_masked) split as [`step_parallel`](Self::step_parallel).
+    pub fn step_masked_parallel<P: Parallel>(
+        &mut self,
+        par: &P,
+        robots: &[usize],
+        missing: &[[bool; FRAMES]],
+        out: &mut [Output],
+    ) {
+        assert_eq!(missing.len(), robots.len(), "step_masked: one mask per listed robot");
+        self.step_lists(par, robots, Some(missing), out);
+    }
+
+    fn step_lists<P: Parallel>(
+        &mut self,
+        par: &P,
+        robots: &[usize],
+        missing: Option<&[[bool; FRAMES]]>,
+        out: &mut [Output],
+    ) {
         assert_eq!(out.len(), robots.len(), "step: one output per listed robot");
         let n = self.windows.len();
         if let Some(&r) = robots.iter().find(|&&r| r >= n) {
@@ -268,18 +451,25 @@ impl BatchEngine {
         }
         for start in (0..robots.len()).step_by(BLOCK) {
             let end = (start + BLOCK).min(robots.len());
-            self.step_block(&robots[start..end], missing.map(|m| &m[start..end]), &mut out[start..end]);
+            self.step_block(par, &robots[start..end], missing.map(|m| &m[start..end]), &mut out[start..end]);
         }
     }
 
     /// Steps at most [`BLOCK`] robots.
-    fn step_block(&mut self, robots: &[usize], missing: Option<&[[bool; FRAMES]]>, out: &mut [Output]) {
+    fn step_block<P: Parallel>(
+        &mut self,
+        par: &P,
+        robots: &[usize],
+        missing: Option<&[[bool; FRAMES]]>,
+        out: &mut [Output],
+    ) {
         let n = robots.len();
         let net = &self.net;
         if n > self.scratch.capacity {
             self.scratch = Scratch::new(n, net.sizes, net.joint.command.is_some(), net.confidence.is_some());
         }
         let s = &mut self.scratch;
+        s.split(par.parts(), net.sizes);
         let k = net.kernel;
         let (h1, c1, j) = net.sizes;
         let (pl, ph, pc, pj) = widths(net.sizes);
@@ -298,91 +488,45 @@ impl BatchEngine {
             }
         }
 
-        let sigmoid_each = |buf: &mut Buf<f32>, width: usize, len: usize| {
-            for i in 0..n {
-                kernels::sigmoid(k, &mut buf.as_mut_slice()[i * width..i * width + len]);
-            }
-        };
+        let parts = &mut s.parts;
+        let laser_encoder = Product::Rows { m: &net.laser_encoder, bias: shared(&net.laser_encoder_bias) };
+        product(par, parts, k, laser_encoder, n, rows(&s.laser, pl), out_of(&mut s.h_laser, ph), Some(h1));
 
-        kernels::gemm(
-            k,
-            &net.laser_encoder,
-            n,
-            rows(&s.laser, pl),
-            shared(&net.laser_encoder_bias),
-            BatchMut { data: s.h_laser.as_mut_slice(), stride: ph },
-        );
-        sigmoid_each(&mut s.h_laser, ph, h1);
-
+        let joint_laser = |bias| Product::Rows { m: &net.joint.laser, bias };
         match &net.joint.command {
-            None => kernels::gemm(
-                k,
-                &net.joint.laser,
-                n,
-                rows(&s.h_laser, ph),
-                shared(&net.joint.bias),
-                BatchMut { data: s.joint_out.as_mut_slice(), stride: pj },
-            ),
+            None => {
+                let joint = joint_laser(shared(&net.joint.bias));
+                product(par, parts, k, joint, n, rows(&s.h_laser, ph), out_of(&mut s.joint_out, pj), Some(j));
+            }
             Some(branch) => {
                 for (i, &r) in robots.iter().enumerate() {
                     let input = self.windows[r].command_input();
                     let hidden = &mut s.command_hidden.as_mut_slice()[i * pc..i * pc + c1];
                     encode_commands(&branch.encoder, &branch.encoder_bias, &input, hidden);
                 }
-                kernels::gemm(
-                    k,
-                    &branch.joint,
-                    n,
-                    rows(&s.command_hidden, pc),
-                    shared(&net.joint.bias),
-                    BatchMut { data: s.joint_partial.as_mut_slice(), stride: pj },
-                );
-                kernels::gemm(
-                    k,
-                    &net.joint.laser,
-                    n,
-                    rows(&s.h_laser, ph),
-                    rows(&s.joint_partial, pj),
-                    BatchMut { data: s.joint_out.as_mut_slice(), stride: pj },
-                );
+                let command = Product::Rows { m: &branch.joint, bias: shared(&net.joint.bias) };
+                let partial = out_of(&mut s.joint_partial, pj);
+                product(par, parts, k, command, n, rows(&s.command_hidden, pc), partial, None);
+                let joint = joint_laser(rows(&s.joint_partial, pj));
+                product(par, parts, k, joint, n, rows(&s.h_laser, ph), out_of(&mut s.joint_out, pj), Some(j));
             }
         }
-        sigmoid_each(&mut s.joint_out, pj, j);
 
-        kernels::gemm(
-            k,
-            &net.joint_decoder_command,
-            n,
-            rows(&s.joint_out, pj),
-            shared(&net.joint_decoder_command_bias),
-            BatchMut { data: s.z_command.as_mut_slice(), stride: pc },
-        );
-        sigmoid_each(&mut s.z_command, pc, c1);
+        let decoder = Product::Rows { m: &net.joint_decoder_command, bias: shared(&net.joint_decoder_command_bias) };
+        product(par, parts, k, decoder, n, rows(&s.joint_out, pj), out_of(&mut s.z_command, pc), Some(c1));
 
         if let Some(path) = &net.confidence {
-            let hidden = BatchMut { data: s.decoder_hidden.as_mut_slice(), stride: ph };
-            match &path.joint_decoder {
-                JointLaserDecoder::Tied => kernels::gemm_t(
-                    k,
-                    &net.joint.laser,
-                    n,
-                    rows(&s.joint_out, pj),
-                    path.joint_decoder_bias.as_slice(),
-                    hidden,
-                ),
-                JointLaserDecoder::Own(m) => {
-                    kernels::gemm(k, m, n, rows(&s.joint_out, pj), shared(&path.joint_decoder_bias), hidden)
+            let joint_decoder = match &path.joint_decoder {
+                JointLaserDecoder::Tied => {
+                    Product::Columns { m: &net.joint.laser, bias: path.joint_decoder_bias.as_slice() }
                 }
-            }
-            sigmoid_each(&mut s.decoder_hidden, ph, h1);
-            kernels::gemm_t(
-                k,
-                &net.laser_encoder,
-                n,
-                rows(&s.decoder_hidden, ph),
-                path.laser_bias.as_slice(),
-                BatchMut { data: s.reconstruction.as_mut_slice(), stride: pl },
-            );
+                JointLaserDecoder::Own(m) => Product::Rows { m, bias: shared(&path.joint_decoder_bias) },
+            };
+            let hidden = out_of(&mut s.decoder_hidden, ph);
+            product(par, parts, k, joint_decoder, n, rows(&s.joint_out, pj), hidden, Some(h1));
+            let laser_decoder = Product::Columns { m: &net.laser_encoder, bias: path.laser_bias.as_slice() };
+            let reconstruction = out_of(&mut s.reconstruction, pl);
+            product(par, parts, k, laser_decoder, n, rows(&s.decoder_hidden, ph), reconstruction, None);
         }
 
         for (i, (&r, out)) in robots.iter().zip(out.iter_mut()).enumerate() {

@@ -109,7 +109,7 @@ mod math;
 mod window;
 
 #[cfg(feature = "batch")]
-pub use batch::BatchEngine;
+pub use batch::{BatchEngine, OneThread, Parallel};
 pub use config::{Avx2Cpu, Confidence, ConfigError, EngineConfig, Kernel, KernelChoice, Limits, Mode, Precision};
 pub use engine::{BEAMS, COMMAND_LEN, Engine, FRAMES, LASER_LEN, Output};
 pub use error::{CalibrateError, EngineError, ScanError};

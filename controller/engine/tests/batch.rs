@@ -2,13 +2,14 @@
 //! the same history: random models of odd sizes and the shipped models, every mode,
 //! precision and kernel, with and without the confidence measure, many robots with their own
 //! scans, missing and rejected frames, resets, masks, and active lists that shrink, reorder
-//! and repeat.
+//! and repeat; and the same again with every product split over threads
+//! (`BatchEngine::step_parallel`).
 
 mod common;
 
 use common::{Rng, corridor_scan, models};
 use mmae_engine::{
-    BEAMS, BatchEngine, Confidence, Engine, EngineConfig, FRAMES, KernelChoice, Mode, Output, Precision,
+    BEAMS, BatchEngine, Confidence, Engine, EngineConfig, FRAMES, KernelChoice, Mode, Output, Parallel, Precision,
 };
 use mmae_weights::{Model, ModelKind};
 
@@ -34,6 +35,24 @@ fn configs(mode: Mode) -> Vec<EngineConfig> {
         }
     }
     out
+}
+
+/// Each product split into this many parts, each part on its own scoped thread.
+struct Threads(usize);
+
+impl Parallel for Threads {
+    fn parts(&self) -> usize {
+        self.0
+    }
+
+    fn each<T: Send>(&self, items: &mut [T], work: &(dyn Fn(&mut T) + Sync)) {
+        assert_eq!(items.len(), self.0, "one item per part");
+        std::thread::scope(|s| {
+            for item in items.iter_mut() {
+                s.spawn(|| work(item));
+            }
+        });
+    }
 }
 
 /// Same bits in every field (so NaN and the sign of zero count too).
@@ -82,7 +101,10 @@ fn next_input(rng: &mut Rng, pose: &mut (f32, f32)) -> Input {
 /// and checks every output. Each tick every active robot takes an input; then a list of
 /// robots (shrinking as they retire, in a shuffled order, sometimes with a robot twice and
 /// sometimes masked) is stepped.
-fn check(model: &Model, config: EngineConfig, robots: usize, ticks: usize, seed: u64, label: &str) {
+/// Steps `robots` robots through `ticks` ticks in one batched engine and in one `Engine` each,
+/// comparing every output; `parts > 1` splits the batched engine's products over that many
+/// threads.
+fn check(model: &Model, config: EngineConfig, (robots, parts): (usize, usize), ticks: usize, seed: u64, label: &str) {
     let mut batch = BatchEngine::from_model(model, config, robots).unwrap();
     let mut singles: Vec<Engine> = (0..robots).map(|_| Engine::from_model(model, config).unwrap()).collect();
     assert_eq!(batch.robots(), robots);
@@ -130,16 +152,17 @@ fn check(model: &Model, config: EngineConfig, robots: usize, ticks: usize, seed:
         let masked = rng.unit() < 0.3;
         let masks: Vec<[bool; FRAMES]> =
             active.iter().map(|_| std::array::from_fn(|_| masked && rng.unit() < 0.35)).collect();
-        if masked {
-            batch.step_masked(&active, &masks, &mut out);
-        } else {
-            batch.step(&active, &mut out);
+        match (masked, parts) {
+            (true, 1) => batch.step_masked(&active, &masks, &mut out),
+            (false, 1) => batch.step(&active, &mut out),
+            (true, _) => batch.step_masked_parallel(&Threads(parts), &active, &masks, &mut out),
+            (false, _) => batch.step_parallel(&Threads(parts), &active, &mut out),
         }
         for (i, (&r, got)) in active.iter().zip(&out).enumerate() {
             let want = if masked { singles[r].step_masked(masks[i]) } else { singles[r].step() };
             assert_same(got, &want, &|| {
                 format!(
-                    "{label} {} {} {} confidence {} robots {robots}: tick {tick}, robot {r} ({i} of {}), mask {:?}",
+                    "{label} {} {} {} confidence {} robots {robots} parts {parts}: tick {tick}, robot {r} ({i} of {}), mask {:?}",
                     config.mode.name(),
                     config.precision.name(),
                     singles[r].kernel().name(),
@@ -177,9 +200,10 @@ fn random_models_every_mode_precision_kernel_and_batch_size() {
     for (label, model) in random_models() {
         for &mode in modes(&model) {
             for (c, config) in configs(mode).into_iter().enumerate() {
-                // Every batch size from 1 to 17, spread over the configurations.
-                for robots in [1 + c % 17, 17 - c % 17, 5] {
-                    check(&model, config, robots, 40, (robots * 31 + c) as u64, &label);
+                // Every batch size from 1 to 17, spread over the configurations, on one thread
+                // and split in two and three.
+                for (robots, parts) in [(1 + c % 17, 1), (17 - c % 17, 2), (5, 3), (9, 1)] {
+                    check(&model, config, (robots, parts), 40, (robots * 31 + c) as u64, &label);
                 }
             }
         }
@@ -192,7 +216,7 @@ fn every_batch_size_from_1_to_17() {
     for robots in 1..=17 {
         for &mode in &[Mode::Pgci, Mode::Zci] {
             let config = EngineConfig::new(mode).with_confidence(Confidence { threshold: 0.5, min_linear_scale: 0.3 });
-            check(&model, config, robots, 25, robots as u64, "random (50, 9, 40)");
+            check(&model, config, (robots, 1), 25, robots as u64, "random (50, 9, 40)");
         }
     }
 }
@@ -202,7 +226,8 @@ fn lists_longer_than_a_block_of_windows() {
     // 64 windows form a block; 70 robots (and a robot listed twice) span two.
     let model = Model::random(ModelKind::Mmae, false, (40, 6, 24), 5);
     for config in configs(Mode::Pgci) {
-        check(&model, config, 70, 12, 70, "random (40, 6, 24)");
+        check(&model, config, (70, 1), 12, 70, "random (40, 6, 24)");
+        check(&model, config, (70, 2), 12, 71, "random (40, 6, 24)");
     }
 }
 
@@ -212,7 +237,7 @@ fn shipped_models_every_mode_precision_and_kernel() {
         let (label, model) = models(kind, 3).pop().unwrap();
         for &mode in modes(&model) {
             for (c, config) in configs(mode).into_iter().enumerate() {
-                check(&model, config, [17, 9, 4, 12][c % 4], 15, c as u64, &label);
+                check(&model, config, ([17, 9, 4, 12][c % 4], 1 + c % 3), 15, c as u64, &label);
             }
         }
     }
@@ -224,7 +249,8 @@ fn paper_sized_random_models_in_a_batch_of_33() {
         let model = common::paper_model(kind, 9);
         for precision in [Precision::F32, Precision::F16] {
             let config = EngineConfig::new(mode).with_precision(precision);
-            check(&model, config, 33, 6, 33, "paper-sized random");
+            check(&model, config, (33, 1), 6, 33, "paper-sized random");
+            check(&model, config, (33, 2), 6, 34, "paper-sized random");
         }
     }
 }

@@ -166,13 +166,15 @@ unsafe fn tile<T: Weight, const R: usize, const K: usize>(t: Tile<T>) {
     }
 }
 
-/// For windows `k < n` and columns `c < stride`:
-/// `y[k * ys + c] = bias[c] + Σ_r x[k * xs + r] W[r, c]`, rows in order.
+/// For windows `k < n` and the columns `c` of the chunks `c0..c1` (`16 * c0 <= c < 16 * c1`):
+/// `y[k * ys + c - 16 * c0] = bias[c] + Σ_r x[k * xs + r] W[r, c]`, rows in order.
 ///
 /// # Safety
-/// The CPU must have AVX2, FMA and F16C; `stride` a multiple of [`LANES`]; `w` holds
-/// `rows × stride` values; `x` reaches `(n - 1) * xs + rows`, `bias` `stride` and `y`
-/// `(n - 1) * ys + stride` elements; `y` does not overlap `x` or `bias`.
+/// The CPU must have AVX2, FMA and F16C; `stride` a multiple of [`LANES`] and `16 * c1 <=
+/// stride`; `w` holds `rows × stride` values; `x` reaches `(n - 1) * xs + rows`, `bias`
+/// `stride` and `y` `(n - 1) * ys + 16 * (c1 - c0)` elements; `y` does not overlap `x` or
+/// `bias`.
+#[allow(clippy::too_many_arguments)]
 #[target_feature(enable = "avx2,fma,f16c")]
 pub(super) unsafe fn gemm_t<T: Weight>(
     w: *const T,
@@ -181,17 +183,18 @@ pub(super) unsafe fn gemm_t<T: Weight>(
     n: usize,
     (x, xs): (*const f32, usize),
     bias: *const f32,
+    (c0, c1): (usize, usize),
     (y, ys): (*mut f32, usize),
 ) {
     // One chunk of columns at a time: its weights over all rows (64 bytes a row) stay in L2
     // while every tile of windows passes.
-    for o in (0..stride).step_by(LANES) {
+    for o in (c0 * LANES..c1 * LANES).step_by(LANES) {
         let mut k = 0;
         while k < n {
             let kk = (n - k).min(WINDOWS_T);
             // SAFETY: windows `k..k + kk` and columns `o..o + 16` are inside the shapes.
             unsafe {
-                let t = (w.add(o), stride, rows, x.add(k * xs), xs, bias.add(o), y.add(k * ys + o), ys);
+                let t = (w.add(o), stride, rows, x.add(k * xs), xs, bias.add(o), y.add(k * ys + o - c0 * LANES), ys);
                 match kk {
                     4 => tile_t::<T, 4>(t),
                     3 => tile_t::<T, 3>(t),

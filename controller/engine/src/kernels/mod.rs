@@ -180,104 +180,135 @@ pub(crate) struct BatchMut<'a> {
     pub(crate) stride: usize,
 }
 
-/// [`gemv`] for `n` windows at once, each output bit for bit what [`gemv`] gives for its
-/// window: `y_k[r] = bias_k[r] + Σ_c W[r, c] x_k[c]` for `r < m.rows`, `k < n`.
+/// [`gemv`] for `n` windows at once and the rows `rows` of `m`, each output bit for bit what
+/// [`gemv`] gives for its window: `y_k[i] = bias_k[r] + Σ_c W[r, c] x_k[c]` for `r =
+/// rows.start + i`, `k < n`. Every output is accumulated on its own, so any split of the rows
+/// gives the same bits.
 ///
-/// `x` needs windows of at least `m.stride` elements and `y` of at least `m.rows`; a `bias`
-/// of stride 0 is one bias for every window, else each window has its own.
+/// `x` needs windows of at least `m.stride` elements and `y` of at least `rows.len()`; a
+/// `bias` of stride 0 is one bias for every window, else each window has its own.
 #[cfg(feature = "batch")]
-pub(crate) fn gemm(kernel: Kernel, m: &Matrix, n: usize, x: Batch<'_>, bias: Batch<'_>, y: BatchMut<'_>) {
-    if n == 0 {
+pub(crate) fn gemm_rows(
+    kernel: Kernel,
+    m: &Matrix,
+    rows: core::ops::Range<usize>,
+    n: usize,
+    x: Batch<'_>,
+    bias: Batch<'_>,
+    y: BatchMut<'_>,
+) {
+    if n == 0 || rows.is_empty() {
         return;
     }
+    let len = rows.len();
     let reach = |stride: usize, len: usize| (n - 1) * stride + len;
     // Shapes are fixed at load; this holds for every call the batched engine makes.
     assert!(
-        x.stride >= m.stride
+        rows.end <= m.rows
+            && x.stride >= m.stride
             && x.stride.is_multiple_of(LANES)
             && x.data.len() >= reach(x.stride, m.stride)
             && (bias.stride == 0 || bias.stride >= m.rows)
             && bias.data.len() >= reach(bias.stride, m.rows)
-            && y.stride >= m.rows
-            && y.data.len() >= reach(y.stride, m.rows),
+            && y.stride >= len
+            && y.data.len() >= reach(y.stride, len),
         "gemm shapes"
     );
     let (xs, bs, ys) = (x.stride, bias.stride, y.stride);
+    let bias = &bias.data[rows.start..];
+    // Rows `rows` of the matrix, as chunks of 16 values.
+    let chunks = m.stride / LANES;
+    let (from, to) = (rows.start * chunks, rows.end * chunks);
     match (kernel, &m.store) {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: a `Kernel::Avx2` holds an `Avx2Cpu`, made only by detecting AVX2, FMA and F16C; the
-        // buffers reach as far as the kernel reads (checked above, `w` is `rows × stride`), and `y`
-        // is borrowed mutably, so it overlaps neither `x` nor `bias`.
+        // buffers reach as far as the kernel reads (checked above, `w` is `m.rows × stride` from
+        // which rows `rows` are taken), and `y` is borrowed mutably, so it overlaps neither `x`
+        // nor `bias`.
         (Kernel::Avx2(_), Store::F32(w)) => unsafe {
-            let (xp, bp, yp) = (x.data.as_ptr(), bias.data.as_ptr(), y.data.as_mut_ptr());
-            avx2_batch::gemm(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), (bp, bs), (yp, ys))
+            let wp = w.as_slice()[rows.start * m.stride..rows.end * m.stride].as_ptr();
+            let (xp, bp, yp) = (x.data.as_ptr(), bias.as_ptr(), y.data.as_mut_ptr());
+            avx2_batch::gemm(wp, m.stride, len, n, (xp, xs), (bp, bs), (yp, ys))
         },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
         (Kernel::Avx2(_), Store::F16(w)) => unsafe {
-            let (xp, bp, yp) = (x.data.as_ptr(), bias.data.as_ptr(), y.data.as_mut_ptr());
-            avx2_batch::gemm(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), (bp, bs), (yp, ys))
+            let wp = w.as_slice()[rows.start * m.stride..rows.end * m.stride].as_ptr();
+            let (xp, bp, yp) = (x.data.as_ptr(), bias.as_ptr(), y.data.as_mut_ptr());
+            avx2_batch::gemm(wp, m.stride, len, n, (xp, xs), (bp, bs), (yp, ys))
         },
         (_, Store::F32(w)) => portable_batch::gemm::<portable::F32>(
-            w.as_slice().as_chunks().0,
+            &w.as_slice().as_chunks().0[from..to],
             m.stride,
             n,
             (x.data, xs),
-            (bias.data, bs),
+            (bias, bs),
             (y.data, ys),
         ),
         (_, Store::F16(w)) => portable_batch::gemm::<portable::F16>(
-            w.as_slice().as_chunks().0,
+            &w.as_slice().as_chunks().0[from..to],
             m.stride,
             n,
             (x.data, xs),
-            (bias.data, bs),
+            (bias, bs),
             (y.data, ys),
         ),
         (_, Store::F16Pairs(w)) => portable_batch::gemm::<portable::F16Pairs>(
-            w.as_slice().as_chunks().0,
+            &w.as_slice().as_chunks().0[from..to],
             m.stride,
             n,
             (x.data, xs),
-            (bias.data, bs),
+            (bias, bs),
             (y.data, ys),
         ),
     }
 }
 
-/// [`gemv_t`] for `n` windows at once, each output bit for bit what [`gemv_t`] gives:
-/// `y_k[c] = bias[c] + Σ_r x_k[r] W[r, c]` for `c < m.stride`, `k < n`.
+/// [`gemv_t`] for `n` windows at once and the columns of the 16-column chunks `chunks`, each
+/// output bit for bit what [`gemv_t`] gives: `y_k[i] = bias[c] + Σ_r x_k[r] W[r, c]` for `c =
+/// 16 * chunks.start + i`, `k < n`. Every column is accumulated on its own.
 ///
-/// `x` needs windows of at least `m.rows` elements, `y` of at least `m.stride`, and `bias`
-/// `m.stride` elements.
+/// `x` needs windows of at least `m.rows` elements, `y` of at least `16 * chunks.len()`, and
+/// `bias` `m.stride` elements.
 #[cfg(feature = "batch")]
-pub(crate) fn gemm_t(kernel: Kernel, m: &Matrix, n: usize, x: Batch<'_>, bias: &[f32], y: BatchMut<'_>) {
-    if n == 0 {
+pub(crate) fn gemm_t_chunks(
+    kernel: Kernel,
+    m: &Matrix,
+    chunks: core::ops::Range<usize>,
+    n: usize,
+    x: Batch<'_>,
+    bias: &[f32],
+    y: BatchMut<'_>,
+) {
+    if n == 0 || chunks.is_empty() {
         return;
     }
+    let len = chunks.len() * LANES;
     let reach = |stride: usize, len: usize| (n - 1) * stride + len;
     assert!(
-        x.stride >= m.rows
+        chunks.end * LANES <= m.stride
+            && x.stride >= m.rows
             && x.data.len() >= reach(x.stride, m.rows)
             && bias.len() >= m.stride
-            && y.stride >= m.stride
+            && y.stride >= len
             && y.stride.is_multiple_of(LANES)
-            && y.data.len() >= reach(y.stride, m.stride),
+            && y.data.len() >= reach(y.stride, len),
         "gemm_t shapes"
     );
     let (xs, ys) = (x.stride, y.stride);
+    let span = (chunks.start, chunks.end);
     match (kernel, &m.store) {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: as in `gemm`.
+        // SAFETY: as in `gemm_rows`.
         (Kernel::Avx2(_), Store::F32(w)) => unsafe {
             let (xp, yp) = (x.data.as_ptr(), y.data.as_mut_ptr());
-            avx2_batch::gemm_t(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), bias.as_ptr(), (yp, ys))
+            avx2_batch::gemm_t(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), bias.as_ptr(), span, (yp, ys))
         },
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: as in `gemm`.
+        // SAFETY: as in `gemm_rows`.
         (Kernel::Avx2(_), Store::F16(w)) => unsafe {
             let (xp, yp) = (x.data.as_ptr(), y.data.as_mut_ptr());
-            avx2_batch::gemm_t(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), bias.as_ptr(), (yp, ys))
+            avx2_batch::gemm_t(w.as_slice().as_ptr(), m.stride, m.rows, n, (xp, xs), bias.as_ptr(), span, (yp, ys))
         },
         (_, Store::F32(w)) => portable_batch::gemm_t::<portable::F32>(
             w.as_slice().as_chunks().0,
@@ -286,6 +317,7 @@ pub(crate) fn gemm_t(kernel: Kernel, m: &Matrix, n: usize, x: Batch<'_>, bias: &
             n,
             (x.data, xs),
             bias,
+            span,
             (y.data, ys),
         ),
         (_, Store::F16(w)) => portable_batch::gemm_t::<portable::F16>(
@@ -295,6 +327,7 @@ pub(crate) fn gemm_t(kernel: Kernel, m: &Matrix, n: usize, x: Batch<'_>, bias: &
             n,
             (x.data, xs),
             bias,
+            span,
             (y.data, ys),
         ),
         (_, Store::F16Pairs(w)) => portable_batch::gemm_t::<portable::F16Pairs>(
@@ -304,6 +337,7 @@ pub(crate) fn gemm_t(kernel: Kernel, m: &Matrix, n: usize, x: Batch<'_>, bias: &
             n,
             (x.data, xs),
             bias,
+            span,
             (y.data, ys),
         ),
     }

@@ -62,8 +62,9 @@ fn row_dots<C: Chunk, const K: usize>(row: &[C::Stored], x: &[&[[f32; LANES]]; W
     acc
 }
 
-/// See `avx2_batch::gemm_t`: window `k`'s input is `x[k * xs..][..rows]`, its outputs
-/// `y[k * ys..][..stride]`.
+/// See `avx2_batch::gemm_t`: window `k`'s input is `x[k * xs..][..rows]`, its outputs for
+/// the chunks `c0..c1` of columns `y[k * ys..][..16 * (c1 - c0)]`.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn gemm_t<C: Chunk>(
     w: &[C::Stored],
     stride: usize,
@@ -71,11 +72,12 @@ pub(super) fn gemm_t<C: Chunk>(
     n: usize,
     (x, xs): (&[f32], usize),
     bias: &[f32],
+    (c0, c1): (usize, usize),
     (y, ys): (&mut [f32], usize),
 ) {
     let chunks = stride / LANES;
     let (bias, _) = bias[..stride].as_chunks::<LANES>();
-    for c in 0..chunks {
+    for c in c0..c1 {
         let mut k = 0;
         while k < n {
             let kk = (n - k).min(WINDOWS);
@@ -88,7 +90,7 @@ pub(super) fn gemm_t<C: Chunk>(
                 _ => column::<C, 1>(w, chunks, c, &bias[c], &inputs),
             };
             for (i, out) in column.iter().enumerate().take(kk) {
-                y[(k + i) * ys + c * LANES..][..LANES].copy_from_slice(out);
+                y[(k + i) * ys + (c - c0) * LANES..][..LANES].copy_from_slice(out);
             }
             k += kk;
         }
