@@ -60,7 +60,6 @@ pub(super) unsafe fn gemm<T: Weight>(
         let mut r = 0;
         while r < rows {
             let rr = (rows - r).min(ROWS);
-            part[..rr * ng].fill([zero; 2]);
             for c0 in (0..chunks).step_by(DEPTH) {
                 let c1 = (c0 + DEPTH).min(chunks);
                 let mut k = 0;
@@ -92,21 +91,24 @@ pub(super) unsafe fn gemm<T: Weight>(
                     k += kk;
                 }
             }
-            // Low + high, the horizontal sum and the bias, as the single kernel ends.
+            // Low + high, the horizontal sum and the bias, as the single kernel ends; four
+            // windows of a row share each horizontal sum.
             let flat = |i: usize| {
                 let [lo, hi] = part[i];
                 _mm256_add_ps(lo, hi)
             };
-            let total = rr * ng;
             let mut out = [0f32; 4];
-            for q in (0..total).step_by(4) {
-                let v = |i: usize| if q + i < total { flat(q + i) } else { zero };
-                // SAFETY: `out` holds four values.
-                unsafe { _mm_storeu_ps(out.as_mut_ptr(), hsum4(v(0), v(1), v(2), v(3))) };
-                for (i, s) in out.iter().enumerate().take((total - q).min(4)) {
-                    let (row, k) = (r + (q + i) / ng, g + (q + i) % ng);
-                    // SAFETY: `row < rows` and `k < n`.
-                    unsafe { *y.add(k * ys + row) = *s + *bias.add(k * bs + row) };
+            for i in 0..rr {
+                let row = r + i;
+                for k in (0..ng).step_by(4) {
+                    let v = |t: usize| if k + t < ng { flat(i * ng + k + t) } else { zero };
+                    // SAFETY: `out` holds four values.
+                    unsafe { _mm_storeu_ps(out.as_mut_ptr(), hsum4(v(0), v(1), v(2), v(3))) };
+                    for (t, s) in out.iter().enumerate().take(ng - k) {
+                        let window = g + k + t;
+                        // SAFETY: `row < rows` and `window < n`.
+                        unsafe { *y.add(window * ys + row) = *s + *bias.add(window * bs + row) };
+                    }
                 }
             }
             r += rr;
@@ -138,10 +140,13 @@ unsafe fn tile<T: Weight, const R: usize, const K: usize>(t: Tile<T>) {
     // SAFETY: offsets stay inside rows `< R`, windows `< K` and the tile's chunks.
     unsafe {
         for half in 0..2 {
+            // The first pass starts the chains; later ones go on from the partial sums.
             let mut acc = [[zero; K]; R];
-            for (i, acc) in acc.iter_mut().enumerate() {
-                for (k, a) in acc.iter_mut().enumerate() {
-                    *a = (*t.part.add(i * t.part_stride + k))[half];
+            if t.chunks.0 > 0 {
+                for (i, acc) in acc.iter_mut().enumerate() {
+                    for (k, a) in acc.iter_mut().enumerate() {
+                        *a = (*t.part.add(i * t.part_stride + k))[half];
+                    }
                 }
             }
             for c in t.chunks.0..t.chunks.1 {
