@@ -3,10 +3,11 @@
 //! Each tick has three phases over the batch of running trials: every trial takes its scan
 //! (the laser's ray casting, split over the cores), the policies answer, and every robot moves
 //! (the kinematics and collision tests, split over the cores). Trials of the engine alone that
-//! share a model, mode, precision and confidence threshold share a [`BatchEngine`], whose
-//! products are split over the cores by their outputs: each tick, each core reads its share
-//! of the weights once for all of the engine's robots, and each robot gets the command its
-//! own engine would give, bit for bit. A trial through the controller core (the dropout
+//! share a model, precision and confidence threshold share a [`BatchEngine`] (ZCI and PGCI
+//! trials of one MMAE share one, since the two modes share its weights), whose products are
+//! split over the cores by their outputs: each tick, each core reads its share of the
+//! weights once for all of the engine's robots, and each robot gets the command its own
+//! engine would give, bit for bit. A trial through the controller core (the dropout
 //! policy) keeps its own core and engine. A trial that ends
 //! leaves the batch and the next waiting trial joins it, so the batch holds at most
 //! [`MAX_BATCH`] trials and shrinks as the last ones finish. Every trial runs exactly the operations, in the same order, that
@@ -25,9 +26,10 @@ use mmae_sim::trial::{Policy, TrialObserver, TrialRun};
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// The most trials stepped together: enough to keep every core busy, few enough that their
-/// engines' weight copies stay well within memory.
-pub const MAX_BATCH: usize = 64;
+/// The most trials stepped together. A batched engine serves up to 64 of its robots per pass
+/// over its weights, so this fills a pass each of an MMAE's engine and an SMAE's (the
+/// paper's runs), or two of one model's; a waiting trial costs nothing until it joins.
+pub const MAX_BATCH: usize = 128;
 
 /// Where a trial's commands come from.
 enum Brain {
@@ -37,7 +39,7 @@ enum Brain {
     Batched { pool: usize, robot: usize },
 }
 
-/// The batched engine of one model, mode, precision and confidence.
+/// The batched engine of one model, precision and confidence.
 struct Pool {
     key: PoolKey,
     engine: BatchEngine,
@@ -207,29 +209,42 @@ fn lockstep<'a>(
 }
 
 /// What makes trials share a pool: the model's address (the same loaded model, not merely
-/// equal weights), mode, precision and confidence.
-type PoolKey = (usize, Mode, Precision, Option<u32>);
+/// equal weights), precision and confidence. The mode follows from the model but for an
+/// MMAE's two, whose trials share its engine.
+type PoolKey = (usize, Precision, Option<u32>);
 
 fn pool_key(job: &Job<'_>) -> PoolKey {
-    (std::ptr::from_ref(job.model) as usize, job.mode, job.precision, job.confidence.map(f32::to_bits))
+    (std::ptr::from_ref(job.model) as usize, job.precision, job.confidence.map(f32::to_bits))
 }
 
-/// A window for `job` in the batched engine of its model and settings (made on first use).
+/// A window for `job`, in its mode, in the batched engine of its model and settings (made on
+/// first use).
 fn join_pool(pools: &mut Vec<Pool>, job: &Job<'_>, max_batch: usize) -> Result<Brain> {
     let key = pool_key(job);
     let pool = match pools.iter().position(|p| p.key == key) {
         Some(p) => p,
         None => {
             let config = engine_config(job.mode, job.precision, job.confidence);
-            let engine = BatchEngine::from_model(job.model, config, max_batch)
-                .map_err(|e| anyhow!("{} engine: {e}", job.mode.label()))?;
+            let engine = match job.mode {
+                Mode::Zci | Mode::Pgci => BatchEngine::from_model_mmae(job.model, config, max_batch),
+                Mode::Smae => BatchEngine::from_model(job.model, config, max_batch),
+            }
+            .map_err(|e| anyhow!("{} engine: {e}", job.mode.label()))?;
             pools.push(Pool { key, engine, free: (0..max_batch).rev().collect() });
             pools.len() - 1
         }
     };
     let p = &mut pools[pool];
     let robot = p.free.pop().expect("a pool has a window for every trial of the batch");
+    if !p.engine.modes().contains(&job.mode) {
+        return Err(anyhow!(
+            "a {} trial cannot share the {} engine of its model",
+            job.mode.label(),
+            p.engine.mode().label()
+        ));
+    }
     p.engine.reset(robot);
+    p.engine.set_mode(robot, job.mode);
     Ok(Brain::Batched { pool, robot })
 }
 

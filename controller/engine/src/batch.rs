@@ -189,6 +189,19 @@ struct Scratch {
     reconstruction: Buf<f32>,
     /// The parts of a split product (none until a step is split).
     parts: Vec<Part>,
+    /// Both MMAE modes: the list sorted PGCI robots first.
+    sorted: Sorted,
+}
+
+/// A list of robots sorted PGCI first (see `BatchEngine::step_pgci_first`), kept between
+/// steps so that a step allocates nothing once they have grown to the list's length.
+#[derive(Default)]
+struct Sorted {
+    /// The places in the list, PGCI robots first.
+    order: Vec<usize>,
+    robots: Vec<usize>,
+    masks: Vec<[bool; FRAMES]>,
+    out: Vec<Output>,
 }
 
 /// Padded widths of the activations: `(laser window, H1, C1, J)`.
@@ -227,6 +240,7 @@ impl Scratch {
             decoder_hidden: only(confidence, ph),
             reconstruction: only(confidence, pl),
             parts: Vec::new(),
+            sorted: Sorted::default(),
         }
     }
 
@@ -255,7 +269,9 @@ impl Scratch {
 /// precision and kernel, PGCI's fed-back commands included.
 ///
 /// Buffers are allocated at load for a block of up to 64 windows; a step allocates nothing
-/// unless it lists a robot more than once and so needs more than `robots` windows.
+/// unless it lists a robot more than once and so needs more than `robots` windows, is the
+/// first split into a new number of parts, or is the first to list so many robots in both
+/// MMAE modes.
 ///
 /// ```
 /// use mmae_engine::{BatchEngine, BEAMS, Engine, EngineConfig, Mode, Output};
@@ -280,8 +296,14 @@ impl Scratch {
 /// # Ok::<(), Box<dyn core::error::Error>>(())
 /// ```
 pub struct BatchEngine {
-    /// The weights, laid out for the kernel; its own window is not used.
+    /// The weights, laid out for the kernel; its own window is not used. PGCI's network when
+    /// the engine runs both MMAE modes.
     net: Engine,
+    /// Built by [`BatchEngine::from_model_mmae`]: ZCI's joint bias (the command branch's
+    /// constant share folded in, as ZCI's own engine folds it), for the robots in ZCI.
+    zci_bias: Option<Buf<f32>>,
+    /// Each robot's mode.
+    modes: Vec<Mode>,
     windows: Vec<Window>,
     scratch: Scratch,
 }
@@ -307,10 +329,27 @@ impl BatchEngine {
         Ok(Self::with_network(Engine::load(bytes, config)?, robots))
     }
 
+    /// An MMAE engine whose robots each run ZCI or PGCI ([`set_mode`](Self::set_mode);
+    /// `config.mode` at first): the two modes share every weight but the joint bias, so one
+    /// pass over the weights serves the robots of both. Each robot's output is bit for bit
+    /// its own [`Engine`]'s in its mode. Errors as [`BatchEngine::from_model`] in either mode.
+    pub fn from_model_mmae(model: &Model, config: EngineConfig, robots: usize) -> Result<Self, EngineError> {
+        if config.mode == Mode::Smae {
+            return Err(EngineError::ModeMismatch { mode: config.mode, kind: model.kind });
+        }
+        let zci = Engine::from_model(model, EngineConfig { mode: Mode::Zci, ..config })?;
+        let net = Engine::from_model(model, EngineConfig { mode: Mode::Pgci, ..config })?;
+        let mut engine = Self::with_network(net, robots);
+        engine.zci_bias = Some(zci.joint.bias);
+        engine.modes.fill(config.mode);
+        Ok(engine)
+    }
+
     fn with_network(net: Engine, robots: usize) -> Self {
         let capacity = robots.clamp(1, BLOCK);
         let scratch = Scratch::new(capacity, net.sizes, net.joint.command.is_some(), net.confidence.is_some());
-        Self { net, windows: (0..robots).map(|_| Window::new()).collect(), scratch }
+        let modes = alloc::vec![net.config.mode; robots];
+        Self { net, zci_bias: None, modes, windows: (0..robots).map(|_| Window::new()).collect(), scratch }
     }
 
     /// How many robots (windows) the engine holds.
@@ -323,9 +362,35 @@ impl BatchEngine {
         self.net.config()
     }
 
-    /// The mode.
+    /// The mode the engine was loaded with (see [`mode_of`](Self::mode_of) for each robot's).
     pub fn mode(&self) -> Mode {
-        self.net.mode()
+        self.net.config.mode
+    }
+
+    /// The modes a robot can run: both MMAE modes for [`BatchEngine::from_model_mmae`], else
+    /// the engine's one mode.
+    pub fn modes(&self) -> &'static [Mode] {
+        match (self.zci_bias.is_some(), self.net.config.mode) {
+            (true, _) => &[Mode::Zci, Mode::Pgci],
+            (false, Mode::Zci) => &[Mode::Zci],
+            (false, Mode::Pgci) => &[Mode::Pgci],
+            (false, Mode::Smae) => &[Mode::Smae],
+        }
+    }
+
+    /// `robot`'s mode. Panics if `robot >= robots()`.
+    pub fn mode_of(&self, robot: usize) -> Mode {
+        self.window(robot);
+        self.modes[robot]
+    }
+
+    /// Sets `robot`'s mode from its next step; its window stays as it is (reset it for a new
+    /// trial). Panics if `robot >= robots()` or the engine does not run `mode` (see
+    /// [`modes`](Self::modes)).
+    pub fn set_mode(&mut self, robot: usize, mode: Mode) {
+        self.window(robot);
+        assert!(self.modes().contains(&mode), "the engine runs {:?}, not {}", self.modes(), mode.name());
+        self.modes[robot] = mode;
     }
 
     /// The kernel chosen at load.
@@ -394,7 +459,7 @@ impl BatchEngine {
     /// [`Engine::command_window`] of `robot`.
     pub fn command_window(&self, robot: usize) -> [f32; COMMAND_LEN] {
         let w = self.window(robot);
-        if self.net.config.mode == Mode::Pgci { w.command_input() } else { [0.0; COMMAND_LEN] }
+        if self.modes[robot] == Mode::Pgci { w.command_input() } else { [0.0; COMMAND_LEN] }
     }
 
     /// Steps the listed robots together; `out[i]` is robot `robots[i]`'s [`Output`], bit for
@@ -449,10 +514,48 @@ impl BatchEngine {
         if let Some(&r) = robots.iter().find(|&&r| r >= n) {
             panic!("robot {r} out of range: the engine has {n} robots");
         }
+        let zci = |r: &usize| self.modes[*r] == Mode::Zci;
+        if self.zci_bias.is_some() && robots.iter().any(zci) && !robots.iter().all(zci) {
+            return self.step_pgci_first(par, robots, missing, out);
+        }
         for start in (0..robots.len()).step_by(BLOCK) {
             let end = (start + BLOCK).min(robots.len());
             self.step_block(par, &robots[start..end], missing.map(|m| &m[start..end]), &mut out[start..end]);
         }
+    }
+
+    /// Steps a list of robots in both MMAE modes with the PGCI robots first, so that each
+    /// block's command branch runs over its PGCI robots alone; the outputs go back to the
+    /// list's order.
+    fn step_pgci_first<P: Parallel>(
+        &mut self,
+        par: &P,
+        robots: &[usize],
+        missing: Option<&[[bool; FRAMES]]>,
+        out: &mut [Output],
+    ) {
+        let mut sorted = core::mem::take(&mut self.scratch.sorted);
+        sorted.order.clear();
+        sorted.order.extend((0..robots.len()).filter(|&i| self.modes[robots[i]] == Mode::Pgci));
+        sorted.order.extend((0..robots.len()).filter(|&i| self.modes[robots[i]] == Mode::Zci));
+        let Sorted { order, robots: listed, masks, out: stepped } = &mut sorted;
+        listed.clear();
+        listed.extend(order.iter().map(|&i| robots[i]));
+        masks.clear();
+        if let Some(m) = missing {
+            masks.extend(order.iter().map(|&i| m[i]));
+        }
+        stepped.clear();
+        stepped.resize(robots.len(), Output::default());
+        for start in (0..listed.len()).step_by(BLOCK) {
+            let end = (start + BLOCK).min(listed.len());
+            let masks = missing.map(|_| &masks[start..end]);
+            self.step_block(par, &listed[start..end], masks, &mut stepped[start..end]);
+        }
+        for (&i, o) in order.iter().zip(stepped.iter()) {
+            out[i] = *o;
+        }
+        self.scratch.sorted = sorted;
     }
 
     /// Steps at most [`BLOCK`] robots.
@@ -493,20 +596,35 @@ impl BatchEngine {
         product(par, parts, k, laser_encoder, n, rows(&s.laser, pl), out_of(&mut s.h_laser, ph), Some(h1));
 
         let joint_laser = |bias| Product::Rows { m: &net.joint.laser, bias };
-        match &net.joint.command {
-            None => {
+        let zci = |r: usize| self.modes[r] == Mode::Zci;
+        match (&net.joint.command, &self.zci_bias) {
+            (None, _) => {
                 let joint = joint_laser(shared(&net.joint.bias));
                 product(par, parts, k, joint, n, rows(&s.h_laser, ph), out_of(&mut s.joint_out, pj), Some(j));
             }
-            Some(branch) => {
-                for (i, &r) in robots.iter().enumerate() {
+            // Every robot in ZCI: no command branch, as in ZCI's own engine.
+            (Some(_), Some(zci_bias)) if robots.iter().all(|&r| zci(r)) => {
+                let joint = joint_laser(shared(zci_bias));
+                product(par, parts, k, joint, n, rows(&s.h_laser, ph), out_of(&mut s.joint_out, pj), Some(j));
+            }
+            (Some(branch), zci_bias) => {
+                // The PGCI robots come first (`step_pgci_first`); the command branch runs over them.
+                let pgci = robots.iter().take_while(|&&r| !zci(r)).count();
+                for (i, &r) in robots[..pgci].iter().enumerate() {
                     let input = self.windows[r].command_input();
                     let hidden = &mut s.command_hidden.as_mut_slice()[i * pc..i * pc + c1];
                     encode_commands(&branch.encoder, &branch.encoder_bias, &input, hidden);
                 }
                 let command = Product::Rows { m: &branch.joint, bias: shared(&net.joint.bias) };
                 let partial = out_of(&mut s.joint_partial, pj);
-                product(par, parts, k, command, n, rows(&s.command_hidden, pc), partial, None);
+                product(par, parts, k, command, pgci, rows(&s.command_hidden, pc), partial, None);
+                // A robot in ZCI takes its folded bias where PGCI takes the command branch's
+                // share: the joint product adds either after its sum, so the bits are ZCI's.
+                if let Some(zci_bias) = zci_bias {
+                    for i in pgci..n {
+                        s.joint_partial.as_mut_slice()[i * pj..i * pj + j].copy_from_slice(&zci_bias.as_slice()[..j]);
+                    }
+                }
                 let joint = joint_laser(rows(&s.joint_partial, pj));
                 product(par, parts, k, joint, n, rows(&s.h_laser, ph), out_of(&mut s.joint_out, pj), Some(j));
             }

@@ -2,8 +2,9 @@
 //! the same history: random models of odd sizes and the shipped models, every mode,
 //! precision and kernel, with and without the confidence measure, many robots with their own
 //! scans, missing and rejected frames, resets, masks, and active lists that shrink, reorder
-//! and repeat; and the same again with every product split over threads
-//! (`BatchEngine::step_parallel`).
+//! and repeat; the same again with every product split over threads
+//! (`BatchEngine::step_parallel`), and with ZCI and PGCI robots in one engine
+//! (`BatchEngine::from_model_mmae`).
 
 mod common;
 
@@ -101,12 +102,40 @@ fn next_input(rng: &mut Rng, pose: &mut (f32, f32)) -> Input {
 /// and checks every output. Each tick every active robot takes an input; then a list of
 /// robots (shrinking as they retire, in a shuffled order, sometimes with a robot twice and
 /// sometimes masked) is stepped.
-/// Steps `robots` robots through `ticks` ticks in one batched engine and in one `Engine` each,
-/// comparing every output; `parts > 1` splits the batched engine's products over that many
-/// threads.
-fn check(model: &Model, config: EngineConfig, (robots, parts): (usize, usize), ticks: usize, seed: u64, label: &str) {
-    let mut batch = BatchEngine::from_model(model, config, robots).unwrap();
-    let mut singles: Vec<Engine> = (0..robots).map(|_| Engine::from_model(model, config).unwrap()).collect();
+/// How the batched engine of [`check`] is built: its robots, the parts its products are split
+/// into (1: not split), and whether it is one MMAE engine for both modes, its robots'
+/// modes mixed.
+#[derive(Clone, Copy)]
+struct Layout {
+    robots: usize,
+    parts: usize,
+    both_modes: bool,
+}
+
+fn plain(robots: usize, parts: usize) -> Layout {
+    Layout { robots, parts, both_modes: false }
+}
+
+/// Steps `layout.robots` robots through `ticks` ticks in one batched engine and in one
+/// `Engine` each, comparing every output.
+fn check(model: &Model, config: EngineConfig, layout: Layout, ticks: usize, seed: u64, label: &str) {
+    let Layout { robots, parts, both_modes } = layout;
+    let (mut batch, modes) = if both_modes {
+        let mut batch = BatchEngine::from_model_mmae(model, config, robots).unwrap();
+        assert_eq!(batch.modes(), &[Mode::Zci, Mode::Pgci]);
+        // Robot r in ZCI or PGCI by a hash of the seed, both modes present from two robots up.
+        let modes: Vec<Mode> =
+            (0..robots).map(|r| if (r as u64 + seed).is_multiple_of(2) { Mode::Zci } else { Mode::Pgci }).collect();
+        for (r, &mode) in modes.iter().enumerate() {
+            batch.set_mode(r, mode);
+            assert_eq!(batch.mode_of(r), mode);
+        }
+        (batch, modes)
+    } else {
+        (BatchEngine::from_model(model, config, robots).unwrap(), vec![config.mode; robots])
+    };
+    let mut singles: Vec<Engine> =
+        modes.iter().map(|&mode| Engine::from_model(model, EngineConfig { mode, ..config }).unwrap()).collect();
     assert_eq!(batch.robots(), robots);
     assert_eq!(batch.kernel(), singles[0].kernel());
     let mut rng = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
@@ -163,7 +192,7 @@ fn check(model: &Model, config: EngineConfig, (robots, parts): (usize, usize), t
             assert_same(got, &want, &|| {
                 format!(
                     "{label} {} {} {} confidence {} robots {robots} parts {parts}: tick {tick}, robot {r} ({i} of {}), mask {:?}",
-                    config.mode.name(),
+                    modes[r].name(),
                     config.precision.name(),
                     singles[r].kernel().name(),
                     config.confidence.is_some(),
@@ -203,7 +232,13 @@ fn random_models_every_mode_precision_kernel_and_batch_size() {
                 // Every batch size from 1 to 17, spread over the configurations, on one thread
                 // and split in two and three.
                 for (robots, parts) in [(1 + c % 17, 1), (17 - c % 17, 2), (5, 3), (9, 1)] {
-                    check(&model, config, (robots, parts), 40, (robots * 31 + c) as u64, &label);
+                    check(&model, config, plain(robots, parts), 40, (robots * 31 + c) as u64, &label);
+                }
+                if model.kind == ModelKind::Mmae {
+                    for (robots, parts) in [(7 + c % 5, 1), (12, 2)] {
+                        let layout = Layout { robots, parts, both_modes: true };
+                        check(&model, config, layout, 40, (robots * 17 + c) as u64, &label);
+                    }
                 }
             }
         }
@@ -216,7 +251,7 @@ fn every_batch_size_from_1_to_17() {
     for robots in 1..=17 {
         for &mode in &[Mode::Pgci, Mode::Zci] {
             let config = EngineConfig::new(mode).with_confidence(Confidence { threshold: 0.5, min_linear_scale: 0.3 });
-            check(&model, config, (robots, 1), 25, robots as u64, "random (50, 9, 40)");
+            check(&model, config, plain(robots, 1), 25, robots as u64, "random (50, 9, 40)");
         }
     }
 }
@@ -226,8 +261,9 @@ fn lists_longer_than_a_block_of_windows() {
     // 64 windows form a block; 70 robots (and a robot listed twice) span two.
     let model = Model::random(ModelKind::Mmae, false, (40, 6, 24), 5);
     for config in configs(Mode::Pgci) {
-        check(&model, config, (70, 1), 12, 70, "random (40, 6, 24)");
-        check(&model, config, (70, 2), 12, 71, "random (40, 6, 24)");
+        check(&model, config, plain(70, 1), 12, 70, "random (40, 6, 24)");
+        check(&model, config, plain(70, 2), 12, 71, "random (40, 6, 24)");
+        check(&model, config, Layout { robots: 70, parts: 2, both_modes: true }, 12, 72, "random (40, 6, 24)");
     }
 }
 
@@ -237,7 +273,11 @@ fn shipped_models_every_mode_precision_and_kernel() {
         let (label, model) = models(kind, 3).pop().unwrap();
         for &mode in modes(&model) {
             for (c, config) in configs(mode).into_iter().enumerate() {
-                check(&model, config, ([17, 9, 4, 12][c % 4], 1 + c % 3), 15, c as u64, &label);
+                check(&model, config, plain([17, 9, 4, 12][c % 4], 1 + c % 3), 15, c as u64, &label);
+                if kind == ModelKind::Mmae {
+                    let layout = Layout { robots: [6, 11][c % 2], parts: 1 + c % 2, both_modes: true };
+                    check(&model, config, layout, 15, c as u64, &label);
+                }
             }
         }
     }
@@ -249,10 +289,29 @@ fn paper_sized_random_models_in_a_batch_of_33() {
         let model = common::paper_model(kind, 9);
         for precision in [Precision::F32, Precision::F16] {
             let config = EngineConfig::new(mode).with_precision(precision);
-            check(&model, config, (33, 1), 6, 33, "paper-sized random");
-            check(&model, config, (33, 2), 6, 34, "paper-sized random");
+            check(&model, config, plain(33, 1), 6, 33, "paper-sized random");
+            check(&model, config, plain(33, 2), 6, 34, "paper-sized random");
         }
     }
+}
+
+#[test]
+fn one_engine_for_both_mmae_modes_refuses_the_smae_and_other_modes() {
+    let mmae = Model::random(ModelKind::Mmae, false, (37, 7, 45), 3);
+    let smae = Model::random(ModelKind::Smae, false, (37, 7, 45), 4);
+    let err = BatchEngine::from_model_mmae(&smae, EngineConfig::new(Mode::Pgci), 2).unwrap_err();
+    assert!(err.to_string().contains("needs an MMAE model"), "{err}");
+    let err = BatchEngine::from_model_mmae(&mmae, EngineConfig::new(Mode::Smae), 2).unwrap_err();
+    assert!(err.to_string().contains("needs an SMAE model"), "{err}");
+    let both = BatchEngine::from_model_mmae(&mmae, EngineConfig::new(Mode::Zci), 2).unwrap();
+    assert_eq!((both.mode_of(0), both.mode_of(1)), (Mode::Zci, Mode::Zci));
+    let one = BatchEngine::from_model(&mmae, EngineConfig::new(Mode::Pgci), 2).unwrap();
+    assert_eq!(one.modes(), &[Mode::Pgci]);
+    let refused = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let mut one = one;
+        one.set_mode(0, Mode::Zci);
+    }));
+    assert!(refused.is_err(), "a PGCI engine must not take a robot in ZCI");
 }
 
 #[test]
