@@ -6,7 +6,7 @@ use mmae_eval::lockstep::run_batched;
 use mmae_eval::paths::{default_weights, load_model};
 use mmae_eval::progress::Progress;
 use mmae_eval::{Job, Missing, MissingIn, Runner, TrialRecord, Unwatched, run_jobs, trial_seed};
-use mmae_sim::{Body, World};
+use mmae_sim::{Body, Pose, World};
 
 fn same(a: &[TrialRecord], b: &[TrialRecord]) {
     assert_eq!(a.len(), b.len());
@@ -59,6 +59,16 @@ fn lockstep_trials_are_the_single_runners_bit_for_bit() {
             });
         }
     }
+    // One trial starts in a wall: it ends at its first tick, before any step, in both runners.
+    let grid = &worlds[1].grid;
+    let wall = (0..grid.height() as i64)
+        .flat_map(|j| (0..grid.width() as i64).map(move |i| (i, j)))
+        .find(|&(i, j)| grid.is_occupied(i, j))
+        .expect("the curved corridor has walls");
+    let (origin, res) = (grid.origin(), grid.resolution());
+    let start =
+        Pose { x: origin.x + (wall.0 as f64 + 0.5) * res, y: origin.y + (wall.1 as f64 + 0.5) * res, theta: 0.0 };
+    jobs.push(Job { grid, start, ..jobs[2] });
     let progress = Progress::hidden();
     let single = run_jobs(&jobs, Runner::Single, 2, &progress, &Unwatched).unwrap();
     let lockstep = run_jobs(&jobs, Runner::Lockstep, 2, &progress, &Unwatched).unwrap();
@@ -69,8 +79,10 @@ fn lockstep_trials_are_the_single_runners_bit_for_bit() {
     same(&single, &records);
     // The engine-alone trials went through the batched engines, the dropout policy's not.
     assert!(stats.batched_steps > 0 && stats.batched_steps < stats.robot_steps, "{stats:?}");
-    // The mix is no trivial one: some trials collide, some reach their caps, under the policy
-    // some stop.
-    assert!(single.iter().any(|t| t.collided()) || single.iter().all(|t| !t.collided()));
+    // The mix ends in more than one way, at different ticks: the trial in the wall at once,
+    // the others at their caps of 15, 20 and 25 s.
+    let walled = single.last().expect("the trial in the wall");
+    assert!(walled.collided() && walled.time_s < 0.5, "{:?} at {} s", walled.end, walled.time_s);
+    assert!(single.iter().any(|t| !t.collided()));
     assert!(single.iter().map(|t| t.time_s.to_bits()).collect::<std::collections::HashSet<_>>().len() > 2);
 }
