@@ -354,22 +354,16 @@ pub fn run(args: &PaperConfig, start: impl FnOnce(&PlanSummary) -> ProgressBar) 
         .collect();
     let places = shard::places(jobs.len(), args.shard);
     let jobs: Vec<Job<'_>> = places.iter().map(|&p| jobs[p].clone()).collect();
-    let suite_job = |mode: Mode, grid, start, seed| Job {
-        grid,
-        model: models.of(if mode == Mode::Smae { Controller::Smae } else { Controller::Zci }),
-        mode,
+    let suite_settings = suite::TrialSettings {
         precision: args.precision,
-        confidence: None,
-        missing: Missing::None,
-        dropout_policy: false,
-        noise_sigma_m: 0.0,
-        dynamics: false,
         body: args.body,
         safety: false,
         cap_s: args.cap,
-        start,
-        seed,
         trajectory_stride: trajectory_stride(args.cap),
+    };
+    let suite_job = |mode: Mode, grid, start, seed| {
+        let model = models.of(if mode == Mode::Smae { Controller::Smae } else { Controller::Zci });
+        suite_settings.job(model, mode, grid, start, seed)
     };
     let suite_modes: Vec<Mode> = Controller::PAPER.iter().map(|c| c.mode()).collect();
     let suite_trials = suite_worlds.iter().map(|w| w.poses.len()).sum::<usize>() * suite_modes.len();

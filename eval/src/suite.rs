@@ -7,16 +7,18 @@
 //! seeds below [`EVALUATION_SEED_BASE`]. The same seed gives the same worlds and, trials being
 //! deterministic, the same tables.
 
+use crate::missing::Missing;
 use crate::plot::trajectories_png;
 use crate::progress::Progress;
 use crate::runner::{Job, RunObserver, Runner, run_jobs, trial_seed};
 use crate::table::Table;
 use crate::trial::{TrialRecord, pose_json};
 use anyhow::{Context, Result, bail};
-use mmae_engine::Mode;
+use mmae_engine::{Mode, Precision};
 use mmae_sim::building::{self, BuildingConfig};
 use mmae_sim::generate::{self, GeneratorConfig};
-use mmae_sim::{Grid, Pose};
+use mmae_sim::{Body, Grid, Pose};
+use mmae_weights::Model;
 use serde_json::{Value, json};
 use std::path::Path;
 
@@ -184,6 +186,42 @@ pub struct SuiteReport {
     pub cap_s: f64,
     /// Per mode.
     pub modes: Vec<ModeResults>,
+}
+
+/// How a suite's trials run: the engine alone (no dropout policy, no confidence measure) on a
+/// clean laser that gives every frame, with these settings.
+#[derive(Debug, Clone, Copy)]
+pub struct TrialSettings {
+    pub precision: Precision,
+    pub body: Body,
+    /// The safety governor after the network.
+    pub safety: bool,
+    pub cap_s: f64,
+    /// Every n-th tick of the path kept (0: only the end).
+    pub trajectory_stride: usize,
+}
+
+impl TrialSettings {
+    /// The trial of `mode`, with `model`, from `start` in `grid`.
+    pub fn job<'a>(&self, model: &'a Model, mode: Mode, grid: &'a Grid, start: Pose, seed: u64) -> Job<'a> {
+        Job {
+            grid,
+            model,
+            mode,
+            precision: self.precision,
+            confidence: None,
+            missing: Missing::None,
+            dropout_policy: false,
+            noise_sigma_m: 0.0,
+            dynamics: false,
+            body: self.body,
+            safety: self.safety,
+            cap_s: self.cap_s,
+            start,
+            seed,
+            trajectory_stride: self.trajectory_stride,
+        }
+    }
 }
 
 /// Runs every mode's trials in every world: `job(mode, world, pose, seed)` makes each trial's

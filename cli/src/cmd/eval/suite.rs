@@ -6,7 +6,7 @@ use mmae_engine::Mode;
 use mmae_eval::paths::{default_weights, load_model};
 use mmae_eval::progress::Progress;
 use mmae_eval::suite::{self, MAX_WORLDS, Style, SuiteReport};
-use mmae_eval::{Job, Runner, Unwatched, total_ticks};
+use mmae_eval::{Runner, Unwatched, total_ticks};
 use std::path::PathBuf;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -104,28 +104,19 @@ pub fn run(args: Args) -> Result<()> {
     if !args.json {
         println!("{}", suite::seeds_note(style, &world_seeds));
     }
-    let body = args.robot.body();
-    let precision = args.precision.precision();
-    let safety = args.safety == OnOff::On;
-    let job = |mode: Mode, grid, start, seed| Job {
-        grid,
-        model: match mode {
+    let settings = suite::TrialSettings {
+        precision: args.precision.precision(),
+        body: args.robot.body(),
+        safety: args.safety == OnOff::On,
+        cap_s: args.cap,
+        trajectory_stride: if args.out.is_some() { mmae_eval::trial::trajectory_stride(args.cap) } else { 0 },
+    };
+    let job = |mode: Mode, grid, start, seed| {
+        let model = match mode {
             Mode::Smae => smae.as_ref().expect("loaded for smae"),
             _ => mmae.as_ref().expect("loaded for zci and pgci"),
-        },
-        mode,
-        precision,
-        confidence: None,
-        missing: mmae_eval::Missing::None,
-        dropout_policy: false,
-        noise_sigma_m: 0.0,
-        dynamics: false,
-        body,
-        safety,
-        cap_s: args.cap,
-        start,
-        seed,
-        trajectory_stride: if args.out.is_some() { mmae_eval::trial::trajectory_stride(args.cap) } else { 0 },
+        };
+        settings.job(model, mode, grid, start, seed)
     };
     let trials: usize = worlds.iter().map(|w| w.poses.len()).sum::<usize>() * modes.len();
     let bar = if args.json { indicatif::ProgressBar::hidden() } else { crate::progress::bar(0, "control steps") };
@@ -134,7 +125,8 @@ pub fn run(args: Args) -> Result<()> {
     let progress = Progress::new(bar, trials, ticks);
     let results = suite::run(&worlds, &modes, job, args.seed, args.runner, args.threads, &progress, &Unwatched)?;
     progress.finish();
-    let report = SuiteReport { style, seed: args.seed, world_seeds, safety, cap_s: args.cap, modes: results };
+    let report =
+        SuiteReport { style, seed: args.seed, world_seeds, safety: settings.safety, cap_s: args.cap, modes: results };
     if let Some(out) = &args.out {
         report.write(&worlds, out)?;
     }
