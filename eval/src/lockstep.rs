@@ -250,12 +250,13 @@ fn join_pool(pools: &mut Vec<Pool>, job: &Job<'_>, max_batch: usize) -> Result<B
 
 /// One batched engine's work of a tick: its robots' scans in, their commands out.
 struct Unit {
-    /// Lanes (places in the batch) and their robots, unmasked first, then masked.
+    /// Lanes (places in the batch) and their robots.
     lanes: Vec<usize>,
     robots: Vec<usize>,
-    /// How many of `robots` step unmasked.
-    unmasked: usize,
+    /// Each robot's window mask (none missing for a trial without one).
     masks: Vec<[bool; FRAMES]>,
+    /// Whether any robot has a window mask.
+    masked: bool,
     /// The scans each robot receives (`None`: missing).
     scans: Vec<Option<[f32; BEAMS]>>,
     out: Vec<Output>,
@@ -269,29 +270,21 @@ fn step_pools(pools: &mut [Pool], batch: &mut [Lane<'_, '_>], threads: usize) ->
         .map(|_| Unit {
             lanes: Vec::new(),
             robots: Vec::new(),
-            unmasked: 0,
             masks: Vec::new(),
+            masked: false,
             scans: Vec::new(),
             out: Vec::new(),
         })
         .collect();
-    // Unmasked lanes first, so that each engine steps them in one call and the masked in another.
-    for masked in [false, true] {
-        for (k, lane) in batch.iter().enumerate() {
-            let Brain::Batched { pool, robot } = lane.brain else { continue };
-            let mask = lane.job.missing.window_mask();
-            if mask.is_some() != masked {
-                continue;
-            }
-            let unit = &mut units[pool];
-            unit.lanes.push(k);
-            unit.robots.push(robot);
-            unit.scans.push(received(&lane.job.missing, &lane.run));
-            match mask {
-                Some(mask) => unit.masks.push(mask),
-                None => unit.unmasked += 1,
-            }
-        }
+    for (k, lane) in batch.iter().enumerate() {
+        let Brain::Batched { pool, robot } = lane.brain else { continue };
+        let mask = lane.job.missing.window_mask();
+        let unit = &mut units[pool];
+        unit.lanes.push(k);
+        unit.robots.push(robot);
+        unit.scans.push(received(&lane.job.missing, &lane.run));
+        unit.masks.push(mask.unwrap_or([false; FRAMES]));
+        unit.masked |= mask.is_some();
     }
     let cores = Cores(threads);
     let mut stepped = 0;
@@ -318,11 +311,12 @@ fn step_unit(engine: &mut BatchEngine, unit: &mut Unit, cores: &Cores) {
         }
     }
     unit.out.resize(unit.robots.len(), Output::default());
-    let (plain, masked) = unit.robots.split_at(unit.unmasked);
-    let (plain_out, masked_out) = unit.out.split_at_mut(unit.unmasked);
-    engine.step_parallel(cores, plain, plain_out);
-    if !masked.is_empty() {
-        engine.step_masked_parallel(cores, masked, &unit.masks, masked_out);
+    // One pass over the weights for masked and unmasked robots alike: a mask that empties no
+    // frame leaves the window as `step` takes it, so those robots get `step`'s bits.
+    if unit.masked {
+        engine.step_masked_parallel(cores, &unit.robots, &unit.masks, &mut unit.out);
+    } else {
+        engine.step_parallel(cores, &unit.robots, &mut unit.out);
     }
 }
 
