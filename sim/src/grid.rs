@@ -115,7 +115,7 @@ impl Grid {
     #[inline]
     pub fn cell_of(&self, p: DVec2) -> (i64, i64) {
         let c = (p - self.origin) / self.resolution;
-        (c.x.floor() as i64, c.y.floor() as i64)
+        (floor_index(c.x), floor_index(c.y))
     }
 
     /// World position of the centre of cell (i, j).
@@ -247,10 +247,62 @@ fn squared_distance_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64])
     }
 }
 
+/// `x.floor() as i64`, without the call to libm's `floor` that the baseline x86-64 target
+/// makes (it has no rounding instruction); the ray casting and collision tests take it for
+/// every cell they visit. The same value for every `f64`: NaN gives 0, and values beyond
+/// `i64` saturate, as `as` does.
+#[inline]
+pub(crate) fn floor_index(x: f64) -> i64 {
+    let t = x as i64;
+    // `t` is `x` rounded towards zero; below zero that is one too high unless `x` is whole.
+    // Where `x` is too large in magnitude to have a fraction, `t as f64` cannot exceed it.
+    // Below `i64::MIN`, `t` has saturated there and must stay.
+    if (t as f64) > x { t.saturating_sub(1) } else { t }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn floor_index_is_floor_as_i64_everywhere() {
+        let special = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            -1.0000000000000002,
+            -0.9999999999999999,
+            2.5e-300,
+            -2.5e-300,
+            4503599627370495.5,
+            -4503599627370495.5,
+            9007199254740993.0,
+            -9007199254740993.0,
+            9.3e18,
+            -9.3e18,
+            1e300,
+            -1e300,
+            f64::MAX,
+            f64::MIN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            i64::MIN as f64,
+            i64::MAX as f64,
+        ];
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        let random = (0..100_000).map(|k| {
+            let scale = [1.0, 1e3, 1e9, 1e17][k % 4];
+            rng.random_range(-1.0..1.0) * scale
+        });
+        for x in special.into_iter().chain(random) {
+            assert_eq!(floor_index(x), x.floor() as i64, "{x:e}");
+        }
+    }
 
     #[test]
     fn distance_transform_matches_brute_force() {

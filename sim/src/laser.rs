@@ -8,7 +8,7 @@
 //! one by one (Amanatides and Woo's traversal), so the speed comes without approximation.
 
 use crate::geometry::Pose;
-use crate::grid::Grid;
+use crate::grid::{Grid, floor_index};
 use glam::DVec2;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
@@ -97,7 +97,7 @@ pub fn cast_ray(grid: &Grid, origin: DVec2, dir: DVec2, range_max: f64) -> f64 {
     let mut t = 0.0_f64;
     'jumping: loop {
         let q = q0 + dir * t;
-        let (mut i, mut j) = (q.x.floor() as i64, q.y.floor() as i64);
+        let (mut i, mut j) = (floor_index(q.x), floor_index(q.y));
         let clearance = grid.clearance_cells(i, j) as f64;
         if clearance == 0.0 {
             // Only reachable at the start: jumps and walks stop before occupied cells.
