@@ -15,6 +15,8 @@ data=${1:-data/scratch}
 out=${2:-trained/scratch}
 cargo build --release --bin mmae
 mmae=target/release/mmae
+# shellcheck source=weights/reactive-config.sh
+source weights/reactive-config.sh
 mkdir -p "$data" "$out"
 
 started=$(date +%s.%N)
@@ -39,12 +41,8 @@ stage "fine-tune the paper's recipe"
 sets=($(weights/record-demonstrations.sh reactive "$data/reactive"))
 stage "record the reactive demonstrations"
 for model in smae mmae smae-frame-dropout; do
-    case $model in
-    smae) config=weights/config/finetune-reactive-smae.toml ;;
-    mmae) config=weights/config/finetune-reactive-mmae.toml ;;
-    *) config=weights/config/finetune-reactive.toml ;;
-    esac
-    "$mmae" train --init "$out/paper/$model.mmae" "${sets[@]}" --out "$out/$model" --seed 1 --config "$config"
+    "$mmae" train --init "$out/paper/$model.mmae" "${sets[@]}" --out "$out/$model" --seed 1 \
+        --config "$(reactive_config "$model")"
     stage "fine-tune $model on the reactive demonstrations"
 done
 for model in smae mmae smae-frame-dropout; do

@@ -16,18 +16,16 @@ data=${1:-data/reactive}
 out=${2:-trained/reactive}
 cargo build --release --bin mmae
 mmae=target/release/mmae
+# shellcheck source=weights/reactive-config.sh
+source weights/reactive-config.sh
 mkdir -p "$out"
 
 # shellcheck disable=SC2207 # the recording script prints one argument a word
 sets=($(weights/record-demonstrations.sh reactive "$data"))
 
 for model in smae mmae smae-frame-dropout; do
-    case $model in
-    smae) config=weights/config/finetune-reactive-smae.toml ;;
-    mmae) config=weights/config/finetune-reactive-mmae.toml ;;
-    *) config=weights/config/finetune-reactive.toml ;;
-    esac
-    "$mmae" train --init "weights/paper-recipe/$model.mmae" "${sets[@]}" --out "$out/$model" --seed 1 --config "$config"
+    "$mmae" train --init "weights/paper-recipe/$model.mmae" "${sets[@]}" --out "$out/$model" --seed 1 \
+        --config "$(reactive_config "$model")"
 done
 "$mmae" eval-offline --weights "$out/mmae/mmae.mmae" --weights "$out/smae/smae.mmae" \
     --weights "$out/smae-frame-dropout/smae-frame-dropout.mmae" --data "$data/short.mmds"
