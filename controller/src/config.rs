@@ -214,10 +214,13 @@ impl ControllerConfig {
              \n\
              [safety]\n\
              # The safety governor: the linear velocity is lowered so that the robot could stop\n\
-             # before the nearest laser return in its path (the command is flagged SAFETY_LIMITED).\n\
+             # before the nearest laser return in its path, and a turn on the spot so that its\n\
+             # tail clears the returns it passed (the command is flagged SAFETY_LIMITED).\n\
              enabled = {}\n\
-             # The deceleration the robot brakes at, m/s^2 (the P3-DX firmware's default).\n\
+             # The deceleration the robot brakes at, m/s^2, and a turn stops at, rad/s^2 (the\n\
+             # P3-DX firmware's defaults, 300 mm/s^2 and 100 deg/s^2).\n\
              deceleration_mps2 = {}\n\
+             angular_deceleration_rps2 = {}\n\
              # How long a command holds before braking starts, seconds.\n\
              reaction_s = {}\n\
              # Room kept ahead of the stopped robot, and beside and behind it on its path, metres.\n\
@@ -245,6 +248,7 @@ impl ControllerConfig {
             d.dropout.max_newest_missing_in_a_row,
             d.safety.enabled,
             d.safety.deceleration_mps2,
+            d.safety.angular_deceleration_rps2,
             d.safety.reaction_s,
             d.safety.margin_m,
             d.safety.side_margin_m,

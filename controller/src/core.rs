@@ -150,9 +150,16 @@ pub struct ControllerCore {
     stale_ns: u64,
     max_future_ns: u64,
     last_refusal: Option<ScanRefusal>,
-    /// The safety governor, holding the returns of the newest fresh scan.
+    /// The safety governor, holding the returns of the newest fresh scan and those it remembers.
     safety: SafetyGovernor,
+    /// The last command sent (linear, angular) and its tick's time, which the governor's
+    /// returns move by until the next tick.
+    sent: Option<(f32, f32, u64)>,
 }
+
+/// The longest a command moves the robot for the governor's dead reckoning, seconds: the motor
+/// bridge's default `command_timeout_s`, after which it stops a robot whose commands stopped.
+const COMMAND_HOLDS_S: f64 = 0.25;
 
 impl ControllerCore {
     /// A core around a loaded engine.
@@ -174,6 +181,7 @@ impl ControllerCore {
             max_future_ns: seconds_to_ns(config.max_future_stamp_s),
             last_refusal: None,
             safety: SafetyGovernor::new(config.safety),
+            sent: None,
             config,
         }
     }
@@ -237,6 +245,10 @@ impl ControllerCore {
     /// One step of the network at `now_ns` with the scan of this frame (`None`: missing).
     pub fn tick(&mut self, now_ns: u64, newest: Option<&LaserScan>) -> TickResult {
         self.stats.ticks += 1;
+        if let Some((linear, angular, at_ns)) = self.sent {
+            let held_s = (now_ns.saturating_sub(at_ns) as f64 * 1e-9).min(COMMAND_HOLDS_S);
+            self.safety.moved(linear, angular, held_s as f32);
+        }
         let missing = match newest {
             None => Some(Missing::NoScan),
             Some(s) if self.last_seq == Some(s.seq) => Some(Missing::Repeated),
@@ -312,6 +324,7 @@ impl ControllerCore {
             let governed = self.safety.limit(command.linear_mps, command.angular_rps);
             if governed.limited {
                 command.linear_mps = governed.linear_mps;
+                command.angular_rps = governed.angular_rps;
                 command.flags |= cmd_flags::SAFETY_LIMITED;
                 self.stats.safety_limited += 1;
             }
@@ -319,6 +332,7 @@ impl ControllerCore {
             command.flags |= cmd_flags::STOPPED_NO_DATA;
             self.stats.stopped += 1;
         }
+        self.sent = Some((command.linear_mps, command.angular_rps, now_ns));
         TickResult { command, missing, decision }
     }
 }
@@ -360,10 +374,15 @@ mod tests {
             ControllerCore::new(Engine::load(&bytes, EngineConfig::new(Mode::Smae)).unwrap(), config)
         };
         let (mut governed, mut free) = (with(SafetyConfig::default()), with(SafetyConfig::off()));
-        // Everything 0.25 m from the laser: inside the margin ahead of the front.
+        // A wall across the path 0.3 m ahead of the axle: inside the margin ahead of the front,
+        // beyond the reach of the front corners (0.299 m) when the robot turns on the spot.
         let wall = |stamp_ns, seq| {
             let mut s = scan(stamp_ns, seq);
-            s.ranges_m.fill(0.25);
+            let ahead = 0.3 - SafetyConfig::default().laser_ahead_m;
+            for (i, r) in s.ranges_m.iter_mut().enumerate() {
+                let cos = (s.angle_min_rad + i as f32 * s.angle_increment_rad).cos();
+                *r = if cos * 2.0 > ahead { ahead / cos } else { 2.0 };
+            }
             s
         };
         let mut limited = 0;

@@ -187,8 +187,8 @@ fn lockstep<'a>(
             if let Some(governor) = &mut lane.governor {
                 let scan = received(&lane.job.missing, &lane.run);
                 let (linear, angular) = (lane.command.linear_mps as f32, lane.command.angular_rps as f32);
-                let governed = governor.govern(scan.as_ref(), linear, angular);
-                lane.command = VelocityCommand::new(governed as f64, lane.command.angular_rps);
+                let (linear, angular) = governor.govern(scan.as_ref(), linear, angular);
+                lane.command = VelocityCommand::new(linear as f64, angular as f64);
             }
             let observer: &mut dyn TrialObserver = match lane.log.as_deref_mut() {
                 Some(log) => log,

@@ -47,28 +47,32 @@ pub fn safety_config(body: &Body) -> SafetyConfig {
 /// it limited.
 pub struct Governor {
     governor: SafetyGovernor,
+    /// The command it let through last tick, which the robot drove for a control period.
+    sent: (f32, f32),
     limited_ticks: u64,
 }
 
 impl Governor {
     /// A governor for a robot of `body`.
     pub fn new(body: &Body) -> Self {
-        Self { governor: SafetyGovernor::new(safety_config(body)), limited_ticks: 0 }
+        Self { governor: SafetyGovernor::new(safety_config(body)), sent: (0.0, 0.0), limited_ticks: 0 }
     }
 
-    /// The linear velocity to send for the network's command, seeing this tick's scan (`None`:
-    /// missing, the last one seen stands).
-    pub fn govern(&mut self, scan: Option<&[f32; BEAMS]>, linear_mps: f32, angular_rps: f32) -> f32 {
+    /// The command (linear, angular) to send for the network's, seeing this tick's scan
+    /// (`None`: missing, the returns it holds stand, moved by the last command).
+    pub fn govern(&mut self, scan: Option<&[f32; BEAMS]>, linear_mps: f32, angular_rps: f32) -> (f32, f32) {
+        self.governor.moved(self.sent.0, self.sent.1, CONTROL_PERIOD_S as f32);
         if let Some(ranges) = scan {
             // The simulated laser reports no return as its maximum range.
             self.governor.observe_ranges(ranges, RANGE_MAX_M as f32);
         }
         let limited = self.governor.limit(linear_mps, angular_rps);
         self.limited_ticks += u64::from(limited.limited);
-        limited.linear_mps
+        self.sent = (limited.linear_mps, limited.angular_rps);
+        self.sent
     }
 
-    /// Ticks whose linear velocity it lowered.
+    /// Ticks whose command it lowered.
     pub fn limited_ticks(&self) -> u64 {
         self.limited_ticks
     }
@@ -149,11 +153,10 @@ impl Policy for Driver {
                     Some(mask) => engine.step_masked(mask),
                     None => engine.step(),
                 };
-                let linear = match &mut self.governor {
+                match &mut self.governor {
                     Some(g) => g.govern(scan, out.linear_mps, out.angular_rps),
-                    None => out.linear_mps,
-                };
-                (linear, out.angular_rps)
+                    None => (out.linear_mps, out.angular_rps),
+                }
             }
             Brain::Core(core) => {
                 let now_ns = (observation.time_s * 1e9).round() as u64;

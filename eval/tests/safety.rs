@@ -12,7 +12,7 @@ fn straight_at(start: Pose, linear: f32, governed: bool, dynamics: bool) -> (Tri
     let world = World::resolve("short").unwrap();
     let mut governor = Governor::new(&Body::P3DX);
     let mut policy = |o: &Observation<'_>| {
-        let v = if governed { governor.govern(o.scan, linear, 0.0) } else { linear };
+        let v = if governed { governor.govern(o.scan, linear, 0.0).0 } else { linear };
         VelocityCommand::new(v as f64, 0.0)
     };
     let mut config = TrialConfig::new(start);
@@ -37,4 +37,32 @@ fn a_controller_driving_at_a_wall_stops_short_of_it_only_with_the_governor() {
             }
         }
     }
+}
+
+/// A trial of a controller that drives 0.6 m along the short corridor's right-hand wall, 0.34 m
+/// from the axle (clear of the P3-DX's side and its margin), then turns left on the spot,
+/// which swings its tail into the wall the laser has passed; governed or not.
+fn spin_beside_the_wall(governed: bool) -> (TrialEnd, u64) {
+    let world = World::resolve("short").unwrap();
+    let mut governor = Governor::new(&Body::P3DX);
+    let mut tick = 0;
+    let mut policy = |o: &Observation<'_>| {
+        let (linear, angular) = if tick < 20 { (0.3, 0.0) } else { (0.0, 1.0) };
+        tick += 1;
+        let (v, w) = if governed { governor.govern(o.scan, linear, angular) } else { (linear, angular) };
+        VelocityCommand::new(v as f64, w as f64)
+    };
+    let mut config = TrialConfig::new(Pose::new(-3.0, -1.0 + 0.34, 0.0));
+    config.cap_s = 20.0;
+    config.robot.body = Body::P3DX;
+    let outcome = run_trial(&world.grid, &mut policy, &config);
+    (outcome.end, governor.limited_ticks())
+}
+
+#[test]
+fn a_turn_on_the_spot_beside_a_wall_stops_before_the_tail_strikes_it_only_with_the_governor() {
+    assert_eq!(spin_beside_the_wall(false).0, TrialEnd::Collision);
+    let (end, limited) = spin_beside_the_wall(true);
+    assert_eq!(end, TrialEnd::Cap);
+    assert!(limited > 0, "the governor never limited the turn");
 }
