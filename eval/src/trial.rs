@@ -37,7 +37,7 @@ pub struct TrialRecord {
     pub turn_reversals_per_min: f64,
     /// The path, thinned (empty when not kept).
     pub trajectory: Vec<TrajectoryPoint>,
-    /// Control ticks whose linear velocity the safety governor lowered (0 when it was off).
+    /// Control ticks whose command the safety governor lowered (0 when it was off).
     pub safety_limited_ticks: u64,
 }
 

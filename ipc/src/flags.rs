@@ -61,7 +61,8 @@ flag_set! {
         /// A deliberate stop (shutdown, operator request); the receiver must stop the motors.
         STOP = 4;
         /// The controller's safety governor lowered the linear velocity so that the robot could
-        /// stop before the nearest laser return in its path.
+        /// stop before the nearest laser return in its path, or slowed a turn on the spot so
+        /// that its tail clears the returns it has passed.
         SAFETY_LIMITED = 5;
     }
 }
