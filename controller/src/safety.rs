@@ -281,29 +281,11 @@ impl SafetyGovernor {
         }
         let mut linear = linear_mps;
         if linear > 0.0 && !self.clear(linear, angular_rps) {
-            let (mut clear, mut blocked) = (0.0f32, linear);
-            for _ in 0..BISECTIONS {
-                let mid = 0.5 * (clear + blocked);
-                if self.clear(mid, angular_rps) {
-                    clear = mid;
-                } else {
-                    blocked = mid;
-                }
-            }
-            linear = clear;
+            linear = fastest_clear(linear, |v| self.clear(v, angular_rps));
         }
         let mut angular = angular_rps;
         if linear == 0.0 && angular != 0.0 && !self.clear(0.0, angular) {
-            let (mut clear, mut blocked) = (0.0f32, 1.0f32);
-            for _ in 0..BISECTIONS {
-                let mid = 0.5 * (clear + blocked);
-                if self.clear(0.0, mid * angular_rps) {
-                    clear = mid;
-                } else {
-                    blocked = mid;
-                }
-            }
-            angular = clear * angular_rps;
+            angular = fastest_clear(1.0, |share| self.clear(0.0, share * angular_rps)) * angular_rps;
         }
         Limited { linear_mps: linear, angular_rps: angular, limited: linear < linear_mps || angular != angular_rps }
     }
@@ -369,6 +351,21 @@ impl Footprint {
         let half = if lx >= 0.0 { self.half_ahead } else { self.half_behind };
         lx <= self.front && lx >= -self.rear && ly.abs() <= half
     }
+}
+
+/// The largest value in [0, `blocked`) that `clear` finds clear, by bisection from 0 (taken as
+/// clear): to a 4096th of `blocked`.
+fn fastest_clear(blocked: f32, clear: impl Fn(f32) -> bool) -> f32 {
+    let (mut low, mut high) = (0.0f32, blocked);
+    for _ in 0..BISECTIONS {
+        let mid = 0.5 * (low + high);
+        if clear(mid) {
+            low = mid;
+        } else {
+            high = mid;
+        }
+    }
+    low
 }
 
 /// The pose after `s` metres along an arc of `curvature` (1/m, left positive) from the origin,
@@ -483,8 +480,8 @@ mod tests {
         assert_eq!(l.angular_rps, 0.2);
     }
 
-    /// The scan of a straight wall `distance` metres to the right of the robot's path, seen by
-    /// a robot at `x` along it and turned `heading` radians to the left.
+    /// The scan of a straight wall along the x axis `distance` metres to the right of the axle,
+    /// seen by a robot turned `heading` radians to the left of it.
     fn wall_on_the_right(distance: f32, heading: f32, laser_ahead: f32) -> LaserScan {
         let mut scan = LaserScan::new_lms200(0, 0);
         // The laser's height above the wall line.
@@ -520,11 +517,11 @@ mod tests {
                 let dt = 0.001;
                 y += l.linear_mps * heading.sin() * dt;
                 heading += l.angular_rps * dt;
-                // The lowest corner of the footprint, above the wall line at -distance.
+                // How far each corner of the footprint is above the wall line at -distance.
                 let (sin, cos) = heading.sin_cos();
-                for (cx, cy) in [(config.length_front_m, 0.5), (-config.length_rear_m, 0.5)] {
-                    for side in [-1.0f32, 1.0] {
-                        let cy = side * cy * config.width_m;
+                let half = 0.5 * config.width_m;
+                for cx in [config.length_front_m, -config.length_rear_m] {
+                    for cy in [-half, half] {
                         nearest = nearest.min(y + sin * cx + cos * cy + distance);
                     }
                 }
