@@ -34,6 +34,28 @@ fn record_is_deterministic_and_prints_frames_per_second() {
     assert!(!dir.path().join("a.mmds.partial").exists());
 }
 
+/// The shipped SMAE drives a recording while the reactive demonstrator labels it (DAgger).
+#[test]
+fn record_with_a_learner_says_who_drove_and_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let smae = concat!(env!("CARGO_MANIFEST_DIR"), "/../weights/shipped/smae.mmae");
+    let args = |out: &'static str| {
+        vec!["record", "--world", "short", "--duration", "30", "--demonstrator", "reactive", "--learner", smae]
+            .into_iter()
+            .chain(["--out", out])
+            .collect::<Vec<_>>()
+    };
+    let text = ok(&args("a.mmds"), dir.path());
+    assert!(text.contains("recorded 300 frames") && text.contains("learner drove"), "{text}");
+    ok(&args("b.mmds"), dir.path());
+    let a = std::fs::read(dir.path().join("a.mmds")).unwrap();
+    assert_eq!(a, std::fs::read(dir.path().join("b.mmds")).unwrap());
+    // Only the reactive demonstrator can label states it did not drive into.
+    let out = mmae(&["record", "--world", "short", "--learner", smae, "--out", "c.mmds"], dir.path());
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--learner needs --demonstrator reactive"));
+}
+
 #[test]
 fn inspect_reports_truncation_and_keeps_the_frames_before_it() {
     let dir = tempfile::tempdir().unwrap();

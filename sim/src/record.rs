@@ -1,5 +1,10 @@
 //! Recording demonstrations: a demonstrator drives the simulated robot and every control tick
 //! yields the scan the robot saw and the command it was given in response.
+//!
+//! With a [`Learner`] a trained policy drives instead and the demonstrator only labels each
+//! frame with the command it would give (DAgger): the data then holds the states the policy
+//! itself reaches, mistakes included, with the demonstrator's answers to them. The demonstrator
+//! takes over for a while whenever the policy's command would lead into a wall.
 
 use crate::body::Body;
 use crate::dataset::{DatasetWriteError, DatasetWriter, Frame, Header, SensorInfo};
@@ -9,6 +14,7 @@ use crate::grid::Grid;
 use crate::laser::{BEAMS, Laser, LaserConfig};
 use crate::reactive::{ReactiveConfig, ReactiveDriver};
 use crate::robot::{CONTROL_PERIOD_S, Robot, RobotConfig, VelocityCommand};
+use crate::trial::{Observation, Policy, WINDOW};
 use crate::world::World;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -55,8 +61,11 @@ pub struct Tick<'a> {
     pub pose: Pose,
     /// The scan.
     pub ranges: &'a [f32; BEAMS],
-    /// The command given in response.
+    /// The demonstrator's command in response: what the robot was given, or with a learner,
+    /// the label.
     pub command: VelocityCommand,
+    /// The command the robot was given (the learner's, with one, outside takeovers).
+    pub driven: VelocityCommand,
 }
 
 /// What a drive did.
@@ -70,8 +79,34 @@ pub struct DriveSummary {
     pub linear_range_mps: (f64, f64),
     /// Smallest and largest angular command in rad/s.
     pub angular_range_rps: (f64, f64),
-    /// The demonstrator that drove.
+    /// The demonstrator that drove (or, with a learner, labelled).
     pub demonstrator: DemonstratorKind,
+    /// Ticks the learner drove (0 without one).
+    pub learner_ticks: u64,
+    /// Times the demonstrator took over from the learner.
+    pub takeovers: u64,
+    /// With a learner: when the robot collided, which ends the drive early (a state the
+    /// learner led into can be past saving).
+    pub collided_s: Option<f64>,
+}
+
+/// A trained policy that drives a recording while the demonstrator labels its frames.
+pub struct Learner<'a> {
+    /// The policy that drives.
+    pub policy: &'a mut dyn Policy,
+    /// The demonstrator takes over when the policy's command, held this long, would collide.
+    pub lookahead_s: f64,
+    /// How long the demonstrator then drives before handing back.
+    pub takeover_s: f64,
+}
+
+impl<'a> Learner<'a> {
+    /// `policy` with a lookahead of 1 s and takeovers of 2 s: long enough for a P3-DX at the
+    /// demonstrators' speeds to stop or turn away, short enough that the policy drives most
+    /// of the time.
+    pub fn new(policy: &'a mut dyn Policy) -> Self {
+        Self { policy, lookahead_s: 1.0, takeover_s: 2.0 }
+    }
 }
 
 /// Errors of a drive or recording.
@@ -142,6 +177,17 @@ pub fn default_start(world: &World) -> Pose {
 pub fn drive(
     world: &World,
     config: &RecordConfig,
+    sink: impl FnMut(&Tick<'_>) -> Result<bool, RecordError>,
+) -> Result<DriveSummary, RecordError> {
+    drive_with(world, config, None, sink)
+}
+
+/// As [`drive`], with `learner` (if any) driving and the demonstrator labelling: each tick's
+/// [`Tick::command`] is the demonstrator's, whoever drove.
+pub fn drive_with(
+    world: &World,
+    config: &RecordConfig,
+    mut learner: Option<&mut Learner<'_>>,
     mut sink: impl FnMut(&Tick<'_>) -> Result<bool, RecordError>,
 ) -> Result<DriveSummary, RecordError> {
     let kind = config.demonstrator.unwrap_or_else(|| DemonstratorKind::for_world(world));
@@ -158,14 +204,42 @@ pub fn drive(
         linear_range_mps: (f64::INFINITY, f64::NEG_INFINITY),
         angular_range_rps: (f64::INFINITY, f64::NEG_INFINITY),
         demonstrator: kind,
+        learner_ticks: 0,
+        takeovers: 0,
+        collided_s: None,
     };
+    // The learner's window of scans, oldest first, and the ticks left of a takeover.
+    let mut window = [[0.0f32; BEAMS]; WINDOW];
+    let mut takeover_left = 0u64;
     for index in 0..ticks {
         let time_s = index as f64 * CONTROL_PERIOD_S;
         let pose = robot.pose();
         laser.scan_noisy(&world.grid, &robot.laser_pose(), &mut noise_rng, &mut ranges);
         let command = demonstrator.command(&ranges, &world.grid, &pose);
-        let step = robot.step(&world.grid, command, CONTROL_PERIOD_S);
+        let mut driven = command;
+        if let Some(learner) = learner.as_deref_mut() {
+            window.rotate_left(1);
+            window[WINDOW - 1] = ranges;
+            let filled = (index as usize + 1).min(WINDOW);
+            let slots = std::array::from_fn(|slot| (slot >= WINDOW - filled).then_some(&window[slot]));
+            let learned = learner.policy.act(&Observation { time_s, scan: Some(&ranges), window: slots });
+            if takeover_left == 0 && would_collide(&robot, &world.grid, learned, learner.lookahead_s) {
+                takeover_left = (learner.takeover_s / CONTROL_PERIOD_S).round().max(1.0) as u64;
+                summary.takeovers += 1;
+            }
+            if takeover_left > 0 {
+                takeover_left -= 1;
+            } else {
+                driven = learned;
+                summary.learner_ticks += 1;
+            }
+        }
+        let step = robot.step(&world.grid, driven, CONTROL_PERIOD_S);
         if step.collided {
+            if learner.is_some() {
+                summary.collided_s = Some(time_s);
+                break;
+            }
             let p = robot.pose();
             return Err(RecordError::Collision { time_s, x: p.x, y: p.y });
         }
@@ -175,11 +249,18 @@ pub fn drive(
         summary.linear_range_mps = (lo.min(command.linear_mps), hi.max(command.linear_mps));
         let (lo, hi) = summary.angular_range_rps;
         summary.angular_range_rps = (lo.min(command.angular_rps), hi.max(command.angular_rps));
-        if !sink(&Tick { index, time_s, pose, ranges: &ranges, command })? {
+        if !sink(&Tick { index, time_s, pose, ranges: &ranges, command, driven })? {
             return Err(RecordError::Stopped { ticks: summary.ticks });
         }
     }
     Ok(summary)
+}
+
+/// Whether `command`, held for `horizon_s`, drives a copy of `robot` into a wall.
+fn would_collide(robot: &Robot, grid: &Grid, command: VelocityCommand, horizon_s: f64) -> bool {
+    let mut ahead = robot.clone();
+    let steps = (horizon_s / CONTROL_PERIOD_S).round().max(1.0) as u64;
+    (0..steps).any(|_| ahead.step(grid, command, CONTROL_PERIOD_S).collided)
 }
 
 /// The data set header of a simulated recording.
@@ -203,12 +284,17 @@ pub fn header(world: &World, config: &RecordConfig, kind: DemonstratorKind) -> H
 pub fn record<W: Write>(
     world: &World,
     config: &RecordConfig,
+    learner: Option<&mut Learner<'_>>,
     out: W,
     mut on_tick: impl FnMut(&Tick<'_>),
 ) -> Result<(DriveSummary, W), RecordError> {
     let kind = config.demonstrator.unwrap_or_else(|| DemonstratorKind::for_world(world));
-    let mut writer = DatasetWriter::new(out, &header(world, config, kind))?;
-    let summary = drive(world, config, |tick| {
+    let mut header = header(world, config, kind);
+    if learner.is_some() {
+        header.source.push_str(" learner=on");
+    }
+    let mut writer = DatasetWriter::new(out, &header)?;
+    let summary = drive_with(world, config, learner, |tick| {
         writer.write_frame(&Frame {
             stamp_s: tick.time_s,
             ranges_m: *tick.ranges,

@@ -10,7 +10,7 @@ use mmae_train::pipeline::{Pipeline, Silent, Stage, Target};
 fn recorded(world: &str, seconds: f64, seed: u64) -> Dataset {
     let world = World::resolve(world).unwrap();
     let config = RecordConfig { duration_s: seconds, seed, ..Default::default() };
-    let (_, bytes) = record::record(&world, &config, Vec::new(), |_| {}).unwrap();
+    let (_, bytes) = record::record(&world, &config, None, Vec::new(), |_| {}).unwrap();
     let mut reader = DatasetReader::open(&bytes[..]).unwrap();
     let header = reader.header().clone();
     let frames = reader.by_ref().collect::<Result<Vec<_>, _>>().unwrap();

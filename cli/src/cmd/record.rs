@@ -2,8 +2,12 @@
 //! executed commands of a running robot stack.
 
 use anyhow::{Context, Result, bail};
+use mmae_controller::args::ModeArg;
+use mmae_eval::missing::Missing;
+use mmae_eval::paths::load_model;
+use mmae_eval::policy::Driver;
 use mmae_sim::demonstrator::DemonstratorKind;
-use mmae_sim::record::{self, RecordConfig};
+use mmae_sim::record::{self, Learner, RecordConfig};
 use mmae_sim::robot::{ActuatorDynamics, RobotConfig};
 use mmae_sim::trajectory::{self, TrajectoryPoint};
 use mmae_sim::{Pose, World};
@@ -69,6 +73,16 @@ pub struct Args {
     /// Also write the driven trajectory as CSV (for `mmae render`).
     #[arg(long)]
     trajectory: Option<PathBuf>,
+    /// A trained model (weights file) that drives while the demonstrator only labels every
+    /// frame with the command it would give (DAgger): the data then holds the states the model
+    /// itself gets into, with the demonstrator's answers. Whenever the model's command, held
+    /// for 1 s, would collide, the demonstrator drives for 2 s. A collision ends the recording
+    /// early, keeping its frames. Needs a demonstrator that answers any state: reactive.
+    #[arg(long, value_name = "WEIGHTS")]
+    learner: Option<PathBuf>,
+    /// How the --learner model is run.
+    #[arg(long, value_enum, default_value = "smae", requires = "learner")]
+    learner_mode: ModeArg,
 }
 
 pub fn run(args: Args) -> Result<()> {
@@ -122,13 +136,31 @@ pub fn run(args: Args) -> Result<()> {
     let started = Instant::now();
     let mut poses: Vec<TrajectoryPoint> = Vec::new();
     let keep_trajectory = args.trajectory.is_some();
-    let result = record::record(&world, &config, std::io::BufWriter::new(file), |tick| {
+    let mut learner_policy = match &args.learner {
+        Some(path) => {
+            if config.demonstrator != Some(DemonstratorKind::Reactive) {
+                bail!(
+                    "--learner needs --demonstrator reactive: the planned demonstrators follow a path \
+                     and cannot label the states a learner drives into"
+                );
+            }
+            let model = load_model(path)?;
+            let mode = args.learner_mode.mode();
+            Some(
+                Driver::new(&model, mode, mmae_engine::Precision::F32, None, Missing::None, false, None)
+                    .with_context(|| format!("running {} in mode {}", path.display(), mode.name()))?,
+            )
+        }
+        None => None,
+    };
+    let mut learner = learner_policy.as_mut().map(|p| Learner::new(p));
+    let result = record::record(&world, &config, learner.as_mut(), std::io::BufWriter::new(file), |tick| {
         if keep_trajectory {
             poses.push(TrajectoryPoint {
                 time_s: tick.time_s,
                 pose: tick.pose,
-                linear_mps: tick.command.linear_mps,
-                angular_rps: tick.command.angular_rps,
+                linear_mps: tick.driven.linear_mps,
+                angular_rps: tick.driven.angular_rps,
             });
         }
         if tick.index % 256 == 0 {
@@ -163,6 +195,19 @@ pub fn run(args: Args) -> Result<()> {
         summary.angular_range_rps.0,
         summary.angular_range_rps.1
     );
+    if args.learner.is_some() {
+        println!(
+            "learner drove {} of {} ticks ({:.0} %), the demonstrator took over {} times{}",
+            summary.learner_ticks,
+            summary.ticks,
+            100.0 * summary.learner_ticks as f64 / summary.ticks.max(1) as f64,
+            summary.takeovers,
+            match summary.collided_s {
+                Some(t) => format!("; collided at t = {t:.1} s, which ended the recording"),
+                None => String::new(),
+            }
+        );
+    }
     println!("speed: {:.0} frames/s ({:.2} s wall time)", summary.ticks as f64 / wall.max(1e-9), wall);
     Ok(())
 }
