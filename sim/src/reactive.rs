@@ -252,6 +252,12 @@ impl ReactiveDriver {
         0.5 * (direction_angle(lo) + direction_angle(hi))
     }
 
+    /// Tells the driver the command the robot was given in its stead (a learner drove), so
+    /// that its next command changes from that one, as from its own.
+    pub fn executed(&mut self, command: VelocityCommand) {
+        self.last = command;
+    }
+
     /// Limits the change from the last command, then makes sure the command is safe.
     fn smooth_and_check(&mut self, grid: &Grid, pose: &Pose, desired: VelocityCommand) -> VelocityCommand {
         self.last = self.config.shaping.apply(grid, pose, self.last, desired);

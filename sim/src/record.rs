@@ -162,6 +162,13 @@ impl Driver {
             Self::Reactive(d) => d.command(ranges, grid, pose),
         }
     }
+
+    /// The command the robot was given instead of this driver's.
+    fn executed(&mut self, command: VelocityCommand) {
+        if let Self::Reactive(d) = self {
+            d.executed(command);
+        }
+    }
 }
 
 /// The start pose a recording uses in `world` when none is given.
@@ -232,6 +239,8 @@ pub fn drive_with(
             } else {
                 driven = learned;
                 summary.learner_ticks += 1;
+                // The next label starts from what the robot does, not from this label.
+                demonstrator.executed(learned);
             }
         }
         let step = robot.step(&world.grid, driven, CONTROL_PERIOD_S);

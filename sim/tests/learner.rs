@@ -50,8 +50,8 @@ fn the_demonstrator_takes_over_before_a_learner_drives_into_a_wall() {
 }
 
 /// A learner that never moves keeps the robot where it started, and the demonstrator's labels
-/// still say where it would go: the window it learns from is the learner's, the answer the
-/// demonstrator's.
+/// still say it would drive on: each label is the demonstrator's next command from the one
+/// the robot was given (standing still), one step of its rate limit (0.05 m/s a tick) away.
 #[test]
 fn a_learner_that_stands_still_gets_the_demonstrators_answers() {
     let world = World::resolve("short").unwrap();
@@ -69,6 +69,9 @@ fn a_learner_that_stands_still_gets_the_demonstrators_answers() {
     .unwrap();
     assert_eq!((summary.learner_ticks, summary.takeovers), (200, 0));
     assert!(summary.distance_m < 1e-9, "moved {} m", summary.distance_m);
-    assert!(fastest_label > 0.3, "the demonstrator would drive on: {fastest_label} m/s");
+    assert!(
+        fastest_label > 0.04 && fastest_label <= 0.05 + 1e-9,
+        "the demonstrator would drive on: {fastest_label} m/s"
+    );
     assert_eq!(&windows_filled[..6], &[1, 2, 3, 4, 5, 5]);
 }
