@@ -261,16 +261,22 @@ fn building_world_is_generated_and_driven_in() {
 #[test]
 fn bench_train_times_the_updates_beside_the_numpy_reference_or_says_why_not() {
     let dir = tempfile::tempdir().unwrap();
-    let text = ok(&["bench", "train", "--repeats", "1", "--threads", "1", "--json"], dir.path());
+    let text = ok(&["bench", "train", "--repeats", "1", "--threads", "1", "--rounds", "3", "--json"], dir.path());
     let v: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
     for rbm in ["laser", "command", "joint"] {
         assert!(v["pcd_update_ms"][rbm].as_f64().is_some_and(|ms| ms > 0.0), "{v}");
     }
     assert!(v["finetune_step_ms"]["smae"].as_f64().is_some_and(|ms| ms > 0.0), "{v}");
+    assert_eq!(v["rounds"], 3);
     match v["reference"]["pcd_update_ms"]["laser"].as_f64() {
         Some(numpy) => {
-            let ratio = v["pcd_ratio_to_reference"]["laser"].as_f64().unwrap();
-            assert!((ratio - v["pcd_update_ms"]["laser"].as_f64().unwrap() / numpy).abs() < 1e-9, "{v}");
+            assert!(numpy > 0.0, "{v}");
+            // The ratio is the median of the three rounds' ratios.
+            let mut rounds: Vec<f64> =
+                v["pcd_ratio_by_round"]["laser"].as_array().unwrap().iter().map(|r| r.as_f64().unwrap()).collect();
+            assert_eq!(rounds.len(), 3, "{v}");
+            rounds.sort_by(f64::total_cmp);
+            assert_eq!(v["pcd_ratio_to_reference"]["laser"].as_f64(), Some(rounds[1]), "{v}");
         }
         None => {
             let why = v["reference"]["error"].as_str().unwrap_or_default();

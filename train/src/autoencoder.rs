@@ -12,7 +12,7 @@
 //! The loss of a batch of B windows is `1/(2B) * (sum (laser_out - laser_target)^2 +
 //! command_weight * sum (command_out - command_target)^2)`.
 
-use crate::matrix::{Mat, Op, gemm};
+use crate::matrix::{Mat, Op, gemm, sigmoid};
 use crate::rbm::Rbm;
 use serde::{Deserialize, Serialize};
 
@@ -134,20 +134,21 @@ pub fn split_cols(m: &Mat, at: usize, left: &mut Mat, right: &mut Mat) {
 
 fn sigmoid_layer(x: &Mat, w: &Mat, op: Op, b: &[f32], out: &mut Mat, threads: usize) {
     gemm(out, false, x, Op::N, w, op, 1.0, threads);
-    out.add_row_vector(b);
-    out.sigmoid_in_place();
+    out.for_each_row(threads, |_, row| row.iter_mut().zip(b).for_each(|(x, b)| *x = sigmoid(*x + b)));
 }
 
 fn linear_layer(x: &Mat, w: &Mat, op: Op, b: &[f32], out: &mut Mat, threads: usize) {
     gemm(out, false, x, Op::N, w, op, 1.0, threads);
-    out.add_row_vector(b);
+    out.for_each_row(threads, |_, row| row.iter_mut().zip(b).for_each(|(x, b)| *x += b));
 }
 
 /// `g *= y (1 - y)`: the sigmoid's derivative at its output.
-fn times_sigmoid_derivative(g: &mut Mat, y: &Mat) {
-    for (g, y) in g.data.iter_mut().zip(&y.data) {
-        *g *= y * (1.0 - y);
-    }
+fn times_sigmoid_derivative(g: &mut Mat, y: &Mat, threads: usize) {
+    g.for_each_row(threads, |r, g| {
+        for (g, y) in g.iter_mut().zip(y.row(r)) {
+            *g *= y * (1.0 - y);
+        }
+    });
 }
 
 impl Autoencoder {
@@ -330,7 +331,7 @@ pub fn backward(
     }
     // Joint decoder (sigmoid): z_out = sigmoid(j D + d).
     hconcat(&s.g_z_laser, &s.g_z_command, &mut s.g_z_out);
-    times_sigmoid_derivative(&mut s.g_z_out, &act.z_out);
+    times_sigmoid_derivative(&mut s.g_z_out, &act.z_out, threads);
     match (&model.joint_decoder, &mut grad.joint_decoder) {
         (Decoder::Tied { .. }, Decoder::Tied { b: gb }) => {
             s.g_z_out.add_column_sums_into(1.0, gb);
@@ -346,7 +347,7 @@ pub fn backward(
         _ => unreachable!("model and gradient differ in shape"),
     }
     // Joint encoder: j = sigmoid(z W_j + b_j).
-    times_sigmoid_derivative(&mut s.g_joint, &act.joint);
+    times_sigmoid_derivative(&mut s.g_joint, &act.joint, threads);
     s.g_joint.add_column_sums_into(1.0, &mut grad.joint_encoder.b);
     gemm(&mut grad.joint_encoder.w, true, &act.z, Op::T, &s.g_joint, Op::N, 1.0, threads);
     gemm(&mut s.g_z, false, &s.g_joint, Op::N, &model.joint_encoder.w, Op::T, 1.0, threads);
@@ -355,11 +356,11 @@ pub fn backward(
         Some(_) => split_cols(&s.g_z, h1, &mut s.g_h_laser, &mut s.g_h_command),
         None => s.g_h_laser.clone_from(&s.g_z),
     }
-    times_sigmoid_derivative(&mut s.g_h_laser, &act.h_laser);
+    times_sigmoid_derivative(&mut s.g_h_laser, &act.h_laser, threads);
     s.g_h_laser.add_column_sums_into(1.0, &mut grad.laser_encoder.b);
     gemm(&mut grad.laser_encoder.w, true, laser_in, Op::T, &s.g_h_laser, Op::N, 1.0, threads);
     if let Some(genc) = &mut grad.command_encoder {
-        times_sigmoid_derivative(&mut s.g_h_command, &act.h_command);
+        times_sigmoid_derivative(&mut s.g_h_command, &act.h_command, threads);
         s.g_h_command.add_column_sums_into(1.0, &mut genc.b);
         gemm(&mut genc.w, true, command_in, Op::T, &s.g_h_command, Op::N, 1.0, threads);
     }

@@ -16,6 +16,7 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// How a training sample's input is presented.
@@ -177,7 +178,7 @@ pub fn train_epoch(
         corrupt(&mut xl, &mut xc, chunk, state.frame_dropout, noise.as_ref(), config, &mut rng);
         state.model.forward(&xl, &xc, &mut act, threads);
         for p in grad.params_mut() {
-            p.fill(0.0);
+            in_chunks(threads, p.chunks_mut(UPDATE_CHUNK), |p| p.fill(0.0));
         }
         let loss =
             backward(&state.model, &xl, &xc, &act, &tl, &tc, config.command_weight, &mut grad, &mut scratch, threads);
@@ -185,10 +186,13 @@ pub fn train_epoch(
         let m = config.momentum;
         for ((p, v), g) in state.model.params_mut().into_iter().zip(state.velocity.params_mut()).zip(grad.params_mut())
         {
-            for ((p, v), g) in p.iter_mut().zip(v.iter_mut()).zip(g.iter()) {
-                *v = m * *v - lr * g;
-                *p += *v;
-            }
+            let chunks = p.chunks_mut(UPDATE_CHUNK).zip(v.chunks_mut(UPDATE_CHUNK)).zip(g.chunks(UPDATE_CHUNK));
+            in_chunks(threads, chunks, |((p, v), g)| {
+                for ((p, v), g) in p.iter_mut().zip(v.iter_mut()).zip(g.iter()) {
+                    *v = m * *v - lr * g;
+                    *p += *v;
+                }
+            });
         }
         progress(k + 1, batches, loss);
     }
@@ -208,6 +212,23 @@ pub fn train_epoch(
     };
     state.history.push(record);
     record
+}
+
+/// Parameters per task of the momentum step (each parameter's arithmetic is the same on any
+/// number of threads).
+const UPDATE_CHUNK: usize = 1 << 16;
+
+/// Applies `f` to every chunk, on the thread pool unless `threads` is 1.
+fn in_chunks<I>(threads: usize, chunks: I, f: impl Fn(I::Item) + Sync + Send)
+where
+    I: Iterator + Send,
+    I::Item: Send,
+{
+    if threads == 1 {
+        chunks.for_each(f);
+    } else {
+        chunks.par_bridge().for_each(f);
+    }
 }
 
 fn fill_batch(data: &Windows, chunk: &[(usize, Presentation)], laser: &mut Mat, command: &mut Mat) {

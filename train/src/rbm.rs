@@ -8,8 +8,10 @@
 //! One update on a minibatch `V` (B rows) with persistent chains `X` (C rows):
 //! 1. positive phase `P = sigmoid(V W + c)`;
 //! 2. `k` Gibbs steps on the chains: `H ~ Bernoulli(sigmoid(X W + c))`, then
-//!    `X ~ N(H W^T + b, 1)` (Gaussian) or `X ~ Bernoulli(sigmoid(H W^T + b))` (binary); the
-//!    random numbers are drawn row-major, all hidden draws of a step before its visible draws;
+//!    `X ~ N(H W^T + b, 1)` (Gaussian) or `X ~ Bernoulli(sigmoid(H W^T + b))` (binary); each
+//!    sampling pass draws a key from the training's generator, and rows `8k..8k+8` of the pass
+//!    draw their numbers row-major from stream `k` of that key ([`RowStreams`]), so the rows
+//!    can be sampled on any number of threads with the same result;
 //! 3. negative phase `Q = sigmoid(X W + c)`;
 //! 4. gradients `dW = V^T P / B - X^T Q / C`, `db = mean(V) - mean(X)`, `dc = mean(P) - mean(Q)`
 //!    plus the sparsity term `cost * (target - q)` on `dc`, where `q` is a running mean (0.9)
@@ -18,8 +20,8 @@
 //!    for the biases without decay;
 //! 6. the learning rate decays per minibatch, `lr = max(base / decay^batches, floor)`.
 
-use crate::matrix::{Mat, Op, gemm};
-use rand::Rng;
+use crate::matrix::{Mat, Op, gemm, sigmoid};
+use rand::{Rng, RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -122,17 +124,58 @@ impl Rbm {
     /// Hidden probabilities `sigmoid(v W + c)` into `out`.
     pub fn hidden_probs(&self, v: &Mat, out: &mut Mat, threads: usize) {
         gemm(out, false, v, Op::N, &self.w, Op::N, 1.0, threads);
-        out.add_row_vector(&self.hbias);
-        out.sigmoid_in_place();
+        let c = &self.hbias;
+        out.for_each_row(threads, |_, row| row.iter_mut().zip(c).for_each(|(x, c)| *x = sigmoid(*x + c)));
     }
 
     /// Visible means `h W^T + b` (Gaussian) or `sigmoid(h W^T + b)` (binary) into `out`.
     pub fn visible_means(&self, h: &Mat, out: &mut Mat, threads: usize) {
         gemm(out, false, h, Op::N, &self.w, Op::T, 1.0, threads);
-        out.add_row_vector(&self.vbias);
-        if self.visible == Visible::Binary {
-            out.sigmoid_in_place();
-        }
+        let (b, binary) = (&self.vbias, self.visible == Visible::Binary);
+        out.for_each_row(threads, |_, row| {
+            for (x, b) in row.iter_mut().zip(b) {
+                *x = if binary { sigmoid(*x + b) } else { *x + b };
+            }
+        });
+    }
+
+    /// Hidden states `H ~ Bernoulli(sigmoid(v W + c))` into `out`.
+    fn sample_hidden(&self, v: &Mat, out: &mut Mat, streams: RowStreams, threads: usize) {
+        gemm(out, false, v, Op::N, &self.w, Op::N, 1.0, threads);
+        let c = &self.hbias;
+        out.for_each_row_block(threads, STREAM_ROWS, |k, block| {
+            let mut rng = streams.block(k);
+            let mut words = vec![0u32; c.len()];
+            for row in block.chunks_exact_mut(c.len()) {
+                row.iter_mut().zip(c).for_each(|(x, c)| *x = sigmoid(*x + c));
+                bernoulli_in_place(&mut rng, row, &mut words);
+            }
+        });
+    }
+
+    /// Visible states `X ~ N(h W^T + b, 1)` (Gaussian) or `Bernoulli(sigmoid(h W^T + b))`
+    /// (binary) into `out`.
+    fn sample_visible(&self, h: &Mat, out: &mut Mat, streams: RowStreams, threads: usize) {
+        gemm(out, false, h, Op::N, &self.w, Op::T, 1.0, threads);
+        let (b, visible) = (&self.vbias, self.visible);
+        out.for_each_row_block(threads, STREAM_ROWS, |k, block| {
+            let mut rng = streams.block(k);
+            let mut words = vec![0u32; b.len()];
+            for row in block.chunks_exact_mut(b.len()) {
+                match visible {
+                    Visible::Gaussian => {
+                        for (x, b) in row.iter_mut().zip(b) {
+                            let n: f32 = StandardNormal.sample(&mut rng);
+                            *x = *x + b + n;
+                        }
+                    }
+                    Visible::Binary => {
+                        row.iter_mut().zip(b).for_each(|(x, b)| *x = sigmoid(*x + b));
+                        bernoulli_in_place(&mut rng, row, &mut words);
+                    }
+                }
+            }
+        });
     }
 
     /// Mean squared error per visible unit of a deterministic up-down pass over `data`.
@@ -198,6 +241,42 @@ impl PcdState {
     }
 }
 
+/// The random numbers of one sampling pass: a key drawn from the training's generator, and
+/// for block `k` of [`STREAM_ROWS`] rows of the sampled matrix, stream `k` of that key, drawn
+/// row-major through the block.
+#[derive(Debug, Clone, Copy)]
+struct RowStreams([u8; 32]);
+
+/// Rows that share a random stream in a sampling pass: enough that a short row (the command
+/// RBM's 10 or 30 units) does not start a stream of its own.
+const STREAM_ROWS: usize = 8;
+
+impl RowStreams {
+    fn draw(rng: &mut ChaCha8Rng) -> Self {
+        let mut key = [0u8; 32];
+        rng.fill_bytes(&mut key);
+        Self(key)
+    }
+
+    fn block(&self, k: usize) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::from_seed(self.0);
+        rng.set_stream(k as u64);
+        rng
+    }
+}
+
+/// Replaces each probability `p` of `row` by 1 with probability `p`, else 0: the next word
+/// `u` of `rng` for each, in order, compared as the uniform `(u >> 8) / 2^24` (what
+/// `rng.random::<f32>()` draws). The words are drawn first, so that the loop is vector code.
+fn bernoulli_in_place(rng: &mut ChaCha8Rng, row: &mut [f32], words: &mut [u32]) {
+    let words = &mut words[..row.len()];
+    rng.fill(words);
+    for (p, &u) in row.iter_mut().zip(words.iter()) {
+        let uniform = (u >> 8) as f32 * (1.0 / (1u32 << 24) as f32);
+        *p = if uniform < *p { 1.0 } else { 0.0 };
+    }
+}
+
 /// Scratch buffers of a PCD update, reused between updates.
 #[derive(Debug, Default)]
 pub struct PcdScratch {
@@ -223,24 +302,8 @@ pub fn pcd_update(
     rbm.hidden_probs(batch, &mut scratch.pos, threads);
     // Gibbs steps on the persistent chains.
     for _ in 0..config.gibbs_steps {
-        rbm.hidden_probs(&state.chains, &mut scratch.hid, threads);
-        for p in &mut scratch.hid.data {
-            *p = if rng.random::<f32>() < *p { 1.0 } else { 0.0 };
-        }
-        rbm.visible_means(&scratch.hid, &mut state.chains, threads);
-        match rbm.visible {
-            Visible::Gaussian => {
-                for x in &mut state.chains.data {
-                    let n: f32 = StandardNormal.sample(rng);
-                    *x += n;
-                }
-            }
-            Visible::Binary => {
-                for x in &mut state.chains.data {
-                    *x = if rng.random::<f32>() < *x { 1.0 } else { 0.0 };
-                }
-            }
-        }
+        rbm.sample_hidden(&state.chains, &mut scratch.hid, RowStreams::draw(rng), threads);
+        rbm.sample_visible(&scratch.hid, &mut state.chains, RowStreams::draw(rng), threads);
     }
     // Negative phase.
     rbm.hidden_probs(&state.chains, &mut scratch.neg, threads);
@@ -248,13 +311,13 @@ pub fn pcd_update(
     // Weight gradient: V^T P / B - X^T Q / C.
     gemm(&mut scratch.grad, false, batch, Op::T, &scratch.pos, Op::N, 1.0 / b, threads);
     gemm(&mut scratch.grad, true, &state.chains, Op::T, &scratch.neg, Op::N, -1.0 / c, threads);
-    let m = config.momentum;
-    for ((u, g), w) in state.dw.data.iter_mut().zip(&scratch.grad.data).zip(&rbm.w.data) {
-        *u = m * *u + lr * (g - config.weight_decay * w);
-    }
-    for (w, u) in rbm.w.data.iter_mut().zip(&state.dw.data) {
-        *w += u;
-    }
+    let (m, decay, grad) = (config.momentum, config.weight_decay, &scratch.grad);
+    state.dw.for_each_row_with(&mut rbm.w, threads, |r, momentum, w| {
+        for ((u, g), w) in momentum.iter_mut().zip(grad.row(r)).zip(w) {
+            *u = m * *u + lr * (g - decay * *w);
+            *w += *u;
+        }
+    });
     // Visible biases: mean(V) - mean(X).
     let mut dvb = vec![0.0f32; rbm.n_visible()];
     batch.add_column_sums_into(1.0 / b, &mut dvb);
@@ -293,8 +356,6 @@ pub fn posteriors(rbm: &Rbm, data: &Mat, threads: usize) -> Mat {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::matrix::sigmoid;
-    use rand::SeedableRng;
 
     /// The same update written out with loops, drawing the random numbers in the documented
     /// order.
@@ -310,21 +371,35 @@ mod tests {
             sigmoid(a)
         };
         let pos: Vec<Vec<f32>> = (0..v.rows).map(|r| (0..nh).map(|j| up(rbm, v.row(r), j)).collect()).collect();
+        // Rows 8k..8k+8 of a sampling pass draw from stream k of a key from `rng`.
+        let row_rngs = |rng: &mut ChaCha8Rng, rows: usize| {
+            let mut key = [0u8; 32];
+            rng.fill_bytes(&mut key);
+            (0..rows.div_ceil(8))
+                .map(|k| {
+                    let mut g = ChaCha8Rng::from_seed(key);
+                    g.set_stream(k as u64);
+                    g
+                })
+                .collect::<Vec<_>>()
+        };
         for _ in 0..cfg.gibbs_steps {
             let mut h = vec![vec![0.0f32; nh]; state.chains.rows];
+            let mut rngs = row_rngs(rng, state.chains.rows);
             for (c, hc) in h.iter_mut().enumerate() {
                 for (j, hj) in hc.iter_mut().enumerate() {
                     let p = up(rbm, state.chains.row(c), j);
-                    *hj = if rng.random::<f32>() < p { 1.0 } else { 0.0 };
+                    *hj = if rngs[c / 8].random::<f32>() < p { 1.0 } else { 0.0 };
                 }
             }
+            let mut rngs = row_rngs(rng, state.chains.rows);
             for (c, hc) in h.iter().enumerate() {
                 for i in 0..nv {
                     let mut a = rbm.vbias[i];
                     for j in 0..nh {
                         a += hc[j] * rbm.w.data[i * nh + j];
                     }
-                    let n: f32 = StandardNormal.sample(rng);
+                    let n: f32 = StandardNormal.sample(&mut rngs[c / 8]);
                     state.chains.row_mut(c)[i] = a + n;
                 }
             }
@@ -367,7 +442,8 @@ mod tests {
     #[test]
     fn one_pcd_update_matches_the_direct_computation() {
         let mut cfg = PcdConfig::paper(0.05);
-        cfg.chains = 3;
+        // Ten chains: two blocks of rows, so two random streams per sampling pass.
+        cfg.chains = 10;
         cfg.gibbs_steps = 2;
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let mut rbm = Rbm::new(Visible::Gaussian, 4, 3, &cfg, &mut rng);
@@ -387,6 +463,30 @@ mod tests {
         assert!(close(&rbm.hbias, &rbm2.hbias));
         assert!(close(&state.chains.data, &state2.chains.data));
         assert_eq!(state.batches, 2);
+    }
+
+    /// Large enough for the sampling passes to run on the pool: the same bits as on one thread.
+    #[test]
+    fn pcd_updates_are_the_same_bits_on_any_number_of_threads() {
+        for visible in [Visible::Gaussian, Visible::Binary] {
+            let mut cfg = PcdConfig::paper(0.01);
+            cfg.gibbs_steps = 2;
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let rbm = Rbm::new(visible, 300, 200, &cfg, &mut rng);
+            let batch = Mat::from_vec(100, 300, (0..100 * 300).map(|_| rng.random::<f32>()).collect());
+            let run = |threads: usize| {
+                let (mut rbm, mut state) = (rbm.clone(), PcdState::new(&rbm, &cfg, &batch));
+                let (mut rng, mut scratch) = (ChaCha8Rng::seed_from_u64(6), PcdScratch::default());
+                for _ in 0..3 {
+                    pcd_update(&mut rbm, &mut state, &cfg, &batch, &mut rng, &mut scratch, threads);
+                }
+                (rbm, state)
+            };
+            let one = run(1);
+            for threads in [2, 3, 0] {
+                assert_eq!(run(threads), one, "{visible:?} on {threads} threads");
+            }
+        }
     }
 
     #[test]
