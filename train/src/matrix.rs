@@ -86,16 +86,6 @@ impl Mat {
         MatMut::from_row_major_slice_mut(&mut self.data, self.rows, self.cols)
     }
 
-    /// Adds `bias` to every row.
-    pub fn add_row_vector(&mut self, bias: &[f32]) {
-        debug_assert_eq!(bias.len(), self.cols);
-        for row in self.data.chunks_exact_mut(self.cols) {
-            for (x, b) in row.iter_mut().zip(bias) {
-                *x += b;
-            }
-        }
-    }
-
     /// Column sums, scaled by `alpha`, added into `out`.
     pub fn add_column_sums_into(&self, alpha: f32, out: &mut [f32]) {
         debug_assert_eq!(out.len(), self.cols);
@@ -103,13 +93,6 @@ impl Mat {
             for (o, x) in out.iter_mut().zip(row) {
                 *o += alpha * x;
             }
-        }
-    }
-
-    /// Applies the logistic sigmoid to every element.
-    pub fn sigmoid_in_place(&mut self) {
-        for x in &mut self.data {
-            *x = sigmoid(*x);
         }
     }
 
