@@ -54,6 +54,17 @@ fn record_with_a_learner_says_who_drove_and_is_deterministic() {
     let out = mmae(&["record", "--world", "short", "--learner", smae, "--out", "c.mmds"], dir.path());
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--learner needs --demonstrator reactive"));
+    // A damaged weights file is refused by name, and neither refusal leaves a file behind.
+    std::fs::write(dir.path().join("junk.mmae"), b"not a model").unwrap();
+    let out = mmae(
+        &["record", "--world", "short", "--demonstrator", "reactive", "--learner", "junk.mmae", "--out", "d.mmds"],
+        dir.path(),
+    );
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("junk.mmae"), "{}", String::from_utf8_lossy(&out.stderr));
+    for name in ["c.mmds", "c.mmds.partial", "d.mmds", "d.mmds.partial"] {
+        assert!(!dir.path().join(name).exists(), "{name} left behind");
+    }
 }
 
 #[test]

@@ -126,16 +126,7 @@ pub fn run(args: Args) -> Result<()> {
         },
         start: args.start,
     };
-    if let Some(dir) = out_path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let partial = out_path.with_extension("mmds.partial");
-    let file = std::fs::File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
-    let ticks = (duration / mmae_sim::robot::CONTROL_PERIOD_S).round() as u64;
-    let bar = crate::progress::bar(ticks, "frames");
-    let started = Instant::now();
-    let mut poses: Vec<TrajectoryPoint> = Vec::new();
-    let keep_trajectory = args.trajectory.is_some();
+    // Before the output file exists, so that a bad --learner leaves nothing behind.
     let mut learner_policy = match &args.learner {
         Some(path) => {
             if config.demonstrator != Some(DemonstratorKind::Reactive) {
@@ -153,6 +144,16 @@ pub fn run(args: Args) -> Result<()> {
         }
         None => None,
     };
+    if let Some(dir) = out_path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let partial = out_path.with_extension("mmds.partial");
+    let file = std::fs::File::create(&partial).with_context(|| format!("creating {}", partial.display()))?;
+    let ticks = (duration / mmae_sim::robot::CONTROL_PERIOD_S).round() as u64;
+    let bar = crate::progress::bar(ticks, "frames");
+    let started = Instant::now();
+    let mut poses: Vec<TrajectoryPoint> = Vec::new();
+    let keep_trajectory = args.trajectory.is_some();
     let mut learner = learner_policy.as_mut().map(|p| Learner::new(p));
     let result = record::record(&world, &config, learner.as_mut(), std::io::BufWriter::new(file), |tick| {
         if keep_trajectory {
